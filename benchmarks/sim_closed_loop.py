@@ -39,10 +39,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from sim_trial import quiet_stdout  # noqa: E402
 
+from executor.experiments.backends import InProcessBackend  # noqa: E402
 from executor.motion.config import GaitConfig, load_gait  # noqa: E402
 from executor.robot.file import load_robot  # noqa: E402
 from executor.run.config import ExecutorConfig, load_executor_config  # noqa: E402
@@ -54,9 +54,9 @@ from lattice_planner.lattice import Lattice, State  # noqa: E402
 from lattice_planner.maps.loader import default_map_path, load_map  # noqa: E402
 from lattice_planner.plan import Goal  # noqa: E402
 from lattice_planner.search.planner import Planner  # noqa: E402
+from sim_backend.local import LocalSim  # noqa: E402  (the tumble.backends entry point "sim")
 from sim_backend.model import load_sim_config  # noqa: E402
 from sim_backend.pybullet_world import BulletWorld  # noqa: E402
-from support.local_sim import LocalSim  # noqa: E402  (shared with tests/test_sim_corridor.py)
 
 MOVES = ("tumble", "pivot", "crawl")
 OBJECTIVE = "energy"
@@ -142,7 +142,7 @@ def one_run(
         world = BulletWorld(robot=robot, sim=sim, world=spec, seed=int(rng.integers(1 << 30)))
     try:
         world.spawn_from_world()
-        backend = LocalSim.around(world)
+        backend = InProcessBackend(LocalSim.around(world))
         log = NullLog(keep=100_000)
         runner = Runner(
             planner=planner,
@@ -157,7 +157,7 @@ def one_run(
         t0 = time.perf_counter()
         res = runner.run(start, goal, run_id=scenario.name)
         wall = time.perf_counter() - t0
-        obs = observe_state(backend.svc.state(), lattice=lattice, config=exe)
+        obs = observe_state(backend.latest_state(), lattice=lattice, config=exe)
         c = obs.centroid_xy_m or (math.nan, math.nan)
         kinds = [e["event"] for e in log.events]
         return dict(

@@ -43,6 +43,14 @@ ALLOWED: dict[str, tuple[str, ...]] = {
         *CONTRACT,
         *CORE,
     ),
+    "executor.experiments": (
+        "executor.experiments",
+        "executor.run",
+        "executor.motion",
+        "executor.world",
+        *CONTRACT,
+        *CORE,
+    ),
     "executor.cli": ("executor",) + CORE,
     "executor.testing": ("executor.testing", *CONTRACT, *CORE),
     "executor": ("executor",),  # executor/__init__.py
@@ -187,6 +195,10 @@ def test_the_source_keeps_every_rule():
         ("hw_backend.player", "import nidaqmx"),
         ("executor.world.bridge", "from executor.service.app import serve"),
         ("executor.world.bridge", "from .. import run"),
+        ("executor.experiments.trial", "from sim_backend.local import LocalSim"),
+        ("executor.experiments.runner", "from executor.service.backend import ZenohBackend"),
+        ("executor.experiments.energy", "import pybullet"),
+        ("sim_backend.local", "from executor.run.ports import SegmentOutcome"),
     ],
 )
 def test_a_planted_forbidden_import_is_caught(module, source):
@@ -203,6 +215,8 @@ def test_a_planted_forbidden_import_is_caught(module, source):
         ("executor.wire.link", "import zenoh"),
         ("executor.run.runner", "from lattice_planner.lattice import Lattice"),
         ("lattice_planner.maps.loader", "from .io import read_bytes"),
+        ("executor.experiments.trial", "from executor.run.runner import Runner"),
+        ("executor.cli.experiment", "from executor.experiments import registry"),
     ],
 )
 def test_allowed_imports_pass(module, source):

@@ -4,7 +4,7 @@ A straight corridor three footprints wide (3 x 0.44 m between the walls), the ro
 0.10 m inflation: the robot starts in a cell that the inflation blocks (its footprint is clear
 at the spec's bare 0.02 m) and must be planned out of it, then reach the far end with the real
 Runner, the real Planner (robot-file config: escape_inflation_m) and the PyBullet sim played
-in-process (support.local_sim).
+in-process (the tumble.backends entry point "sim", executor.experiments.backends).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import pytest
 
+from executor.experiments.backends import open_backend
 from executor.motion.config import load_gait
 from executor.robot.file import load_robot
 from executor.run.config import load_executor_config
@@ -24,9 +25,6 @@ from lattice_planner.lattice import State
 from lattice_planner.maps.loader import load_map
 from lattice_planner.plan import Goal
 from lattice_planner.search.planner import Planner
-from sim_backend.model import load_sim_config
-from sim_backend.pybullet_world import BulletWorld
-from support.local_sim import LocalSim
 
 INNER_M = 3 * 0.44  # three footprints
 #: the south wall's face 0.05 m below a row of lattice triangles (rows every a sqrt3 / 2 =
@@ -75,19 +73,16 @@ def test_a_start_blocked_only_by_the_margin_is_planned_out_of_and_the_corridor_i
         bare.plan(start, goal, moves=("tumble",), objective="energy")
     x, y = cfg.lattice.centroid(start.cell)
     spec = world_from_map(path, start_xy_m=(x, y), start_limbs=start.limbs)
-    world = BulletWorld(robot=load_robot(), sim=load_sim_config(), world=spec)
-    try:
-        world.spawn_from_world()
+    with open_backend("sim", world=spec) as backend:
         runner = Runner(
             planner=planner,
-            backend=LocalSim.around(world),
+            backend=backend,
             robot=load_robot(),
             gait=load_gait(),
             log=NullLog(keep=10_000),
             config=RunConfig(executor=load_executor_config()),
         )
         result = runner.run(start, goal, run_id="corridor")
-    finally:
-        world.close()
     assert result.outcome == "reached", (result.reason, result.message, result.moves_done)
     assert result.energy_j > 0
+    assert result.energy_source == "backend"  # the sim's eq. 9 energy, not the cost model

@@ -13,11 +13,18 @@ import threading
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
-from executor.wire.protocol import RobotState, Segment
+from executor.wire.protocol import Event, RobotState, Segment
 from lattice_planner.lattice import State
 from lattice_planner.plan import Goal, Plan
 
 OutcomeStatus = Literal["done", "refused", "timeout", "lost", "cancelled", "fault", "stopped"]
+#: a backend's events that end a segment, and the outcome each one means
+TERMINAL: dict[str, OutcomeStatus] = {
+    "segment_done": "done",
+    "segment_refused": "refused",
+    "fault": "fault",
+    "stopped": "stopped",
+}
 
 
 @dataclass(frozen=True)
@@ -37,6 +44,25 @@ class SegmentOutcome:
     reason: str = ""
     energy_j: float = 0.0
     energy_measured: bool = False
+
+    @classmethod
+    def from_event(cls, ev: Event, *, start_energy_j: float | None) -> SegmentOutcome:
+        """The outcome a backend's terminal event reports (segment_done, segment_refused,
+        fault, stopped); the move's energy is the state's cumulative energy less
+        ``start_energy_j`` (the backend's figure before the segment, None if it had none)."""
+        energy = 0.0
+        end = ev.state.energy_j if ev.state is not None else None
+        measured = end is not None and start_energy_j is not None
+        if measured:
+            energy = max(0.0, end - start_energy_j)  # type: ignore[operator]
+        return cls(
+            TERMINAL[ev.kind],
+            state=ev.state,
+            verified=ev.verified,  # type: ignore[arg-type]
+            reason=ev.reason,
+            energy_j=energy,
+            energy_measured=measured,
+        )
 
 
 class BackendPort(Protocol):

@@ -24,7 +24,7 @@ from collections.abc import Callable
 
 import msgspec
 
-from executor.run.ports import SegmentOutcome
+from executor.run.ports import TERMINAL, SegmentOutcome
 from executor.wire import protocol as P
 from executor.wire.auth import Origin
 from executor.wire.link import Link
@@ -36,14 +36,6 @@ BACKEND_ROLES = ("sim", "hw", "minimal")
 POLL_S = 0.01
 #: state-stream stall that loses a backend (the default of ExecutorConfig.backend_timeout_s)
 STATE_DEADLINE_S = 0.8
-
-_TERMINAL = {
-    "segment_done": "done",
-    "segment_refused": "refused",
-    "fault": "fault",
-    "stopped": "stopped",
-}
-
 
 class ZenohBackend:
     """The executor's view of whatever backend process is alive for the link's robot."""
@@ -107,7 +99,7 @@ class ZenohBackend:
                 sent_to is not None
                 and origin is not None
                 and origin.sender == sent_to
-                and ev.kind in _TERMINAL
+                and ev.kind in TERMINAL
             ):
                 self._events[ev.segment_id] = ev
             self._cond.notify_all()
@@ -235,7 +227,7 @@ class ZenohBackend:
                 last_state = max(self._state_at, t0)
                 estopped = self._estop_at > t0
             if ev is not None:
-                return self._outcome(ev, start_energy)
+                return SegmentOutcome.from_event(ev, start_energy_j=start_energy)
             now = time.monotonic()
             if cancel.is_set():
                 self.stop("cancelled")
@@ -255,23 +247,6 @@ class ZenohBackend:
                     state=self.latest_state(),
                     reason=f"no outcome for segment {sid} within {timeout_s:g} s",
                 )
-
-    @staticmethod
-    def _outcome(ev: P.Event, start_energy: float | None) -> SegmentOutcome:
-        energy = 0.0
-        measured = (
-            ev.state is not None and ev.state.energy_j is not None and start_energy is not None
-        )
-        if measured:
-            energy = max(0.0, ev.state.energy_j - start_energy)  # type: ignore[union-attr,operator]
-        return SegmentOutcome(
-            _TERMINAL[ev.kind],
-            state=ev.state,
-            verified=ev.verified,  # type: ignore[arg-type]
-            reason=ev.reason,
-            energy_j=energy,
-            energy_measured=measured,
-        )
 
     def stop(self, reason: str) -> None:
         try:

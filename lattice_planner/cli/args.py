@@ -84,6 +84,27 @@ def parse_nonnegative(text: str, *, flag: str) -> float:
     return value
 
 
+def parse_whole(text: str, *, flag: str, minimum: int = 0) -> int:
+    """A whole number >= ``minimum``."""
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        value = None
+    if value is None or value < minimum:
+        raise BadInput(f"{flag} must be a whole number >= {minimum}, got {text!r}")
+    return value
+
+
+def parse_count(text: str, *, flag: str) -> int:
+    """A count (of trials, workers, ...): a whole number >= 1."""
+    return parse_whole(text, flag=flag, minimum=1)
+
+
+def parse_seed(text: str, *, flag: str) -> int:
+    """A random seed: a whole number >= 0."""
+    return parse_whole(text, flag=flag, minimum=0)
+
+
 def parse_numbers(text: str, *, flag: str, count: int, what: str) -> tuple[float, ...]:
     """``count`` finite numbers separated by commas; ``what`` says what they are in the message."""
     parts = [p.strip() for p in str(text).split(",")]
