@@ -109,3 +109,39 @@ def test_a_backend_that_is_not_installed_is_unavailable_and_a_known_name_unknown
         open_backend("rig", world=None)
     with pytest.raises(Exception, match="unknown experiment 'nosuch'"):
         registry.load("nosuch")
+
+
+def test_the_same_sweep_runs_on_a_local_dask_cluster_of_two_workers(with_probe, tmp_path):
+    import distributed
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        protocol="tcp",
+    ) as cluster:
+        out = tmp_path / "dask"
+        argv = ["experiment", "probe", "--out", str(out), "--cluster", cluster.scheduler_address]
+        assert main(argv) == 0
+    lines = [json.loads(x) for x in (out / "probe.trials.jsonl").read_text().splitlines()]
+    ok = [x["result"] for x in lines if x["index"] != 1]
+    assert len(lines) == 6 and all(r["success"] for r in ok)
+    assert all(ERROR_KEY in x["result"] for x in lines if x["index"] == 1)
+    assert len({x["result"]["worker_pid"] for x in lines}) == 2  # both Dask workers ran trials
+    assert "Dask cluster at tcp://127.0.0.1:" in (out / REPORT).read_text()
+
+
+def test_window_quick_runs_real_tumbles_through_the_pool(tmp_path):
+    out = tmp_path / "w"
+    assert main(["experiment", "window", "--out", str(out), "--quick", "--trials", "1"]) == 0
+    rows = json.loads((out / "window.json").read_text())
+    assert {(r["f_hz"], r["pneumatic"]) for r in rows} == {
+        (f, p) for f in (0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95, 1.05) for p in (1, 0)
+    }
+    at = {(r["f_hz"], r["pneumatic"]): r for r in rows}
+    assert at[(0.75, True)]["trials"] == 1 and at[(0.75, True)]["success_rate"] == 1.0
+    assert 0.15 < at[(0.75, True)]["step_m"] < 0.3  # a tumble's step (a / sqrt 3 = 0.254 m)
+    assert at[(0.75, True)]["energy_j"] > 0  # the sim's eq. 9 energy
+    assert (out / "window.png").stat().st_size > 10_000
+    assert "| pneumatic | 0.75 |" in (out / REPORT).read_text()

@@ -25,6 +25,7 @@ import numpy as np
 
 from executor.experiments.backends import InProcessBackend, open_backend
 from executor.motion.config import GaitConfig, load_gait
+from executor.motion.segments import build_segment
 from executor.robot.file import load_robot
 from executor.robot.pneumatic import PneumaticConfig, load_pneumatic
 from executor.run.config import ExecutorConfig, load_executor_config
@@ -36,8 +37,9 @@ from executor.wire import protocol as P
 from executor.world.bridge import FRICTION_FLAT, FRICTION_NATURAL, planner_config, world_from_grid
 from lattice_planner.costs import PlannerConfig
 from lattice_planner.grid import OccupancyGrid
-from lattice_planner.lattice import Lattice, State
+from lattice_planner.lattice import Lattice, Move, State, apply
 from lattice_planner.maps.loader import load_map
+from lattice_planner.maps.world import load_world
 from lattice_planner.plan import Goal, Plan
 from lattice_planner.search.planner import Planner
 
@@ -258,3 +260,94 @@ def _measured(result, first, port, final, log, *, lattice, goal_xy, wall) -> dic
         "track": track,
         "run_wall_s": wall,
     }
+
+
+# --------------------------------------------------------------------------- one segment
+
+
+def floor_grid(
+    *,
+    size_m: tuple[float, float],
+    start_xy_m: tuple[float, float],
+    terrain: str = "flat",
+    obstacles: list[dict[str, Any]] | None = None,
+    name: str = "floor",
+) -> OccupancyGrid:
+    """An open floor of ``size_m`` (flat, or the whole floor ``terrain``), in memory."""
+    w, h = size_m
+    doc: dict[str, Any] = {
+        "bounds": [0.0, 0.0, w, h],
+        "resolution": 0.05,
+        "start": {"xy": list(start_xy_m), "limbs": [1, 2, 3, 0]},
+    }
+    if terrain != "flat":
+        doc["terrain"] = [{"class": terrain, "box": [0.0, 0.0, w, h]}]
+    if obstacles:
+        doc["obstacles"] = obstacles
+    return load_world(Path(f"<{name}>"), doc)
+
+
+@dataclass(frozen=True)
+class SegmentRun:
+    """One segment from rest, measured."""
+
+    planned: State  # where the move should end
+    observed: Any  # executor.run.observe.Observation after the move
+    outcome: SegmentOutcome
+    start_xy_m: tuple[float, float]  # the hub before and after
+    end_xy_m: tuple[float, float]
+    time_s: float  # sim time of the segment (its settle hold included)
+    energy_j: float  # the sim's eq. 9 energy of the segment
+
+    @property
+    def landed(self) -> bool:
+        """The robot ended in the planned cell with the planned up limb."""
+        return bool(self.observed.ok and self.observed.state == self.planned)
+
+
+def segment_run(
+    move: Move,
+    *,
+    seed: int,
+    grid: OccupancyGrid,
+    start_xy_m: tuple[float, float],
+    frequency_hz: float | None = None,
+    perturb: bool = True,
+    pneumatic: PneumaticConfig | None = None,
+    gait: GaitConfig | None = None,
+    until: Any = None,
+    setup: Setup | None = None,
+) -> SegmentRun:
+    """``move`` from the robot's observed spawn state on ``grid``, played to its end (or until
+    ``until(state)`` holds: the segment is stopped there)."""
+    setup = setup if setup is not None else Setup.load()
+    lattice = setup.config.lattice
+    wobble = Perturbation.draw(seed) if perturb else Perturbation()
+    backend = open_sim(
+        grid, setup, start_xy_m=start_xy_m, seed=seed, perturb=wobble, pneumatic=pneumatic
+    )
+    with backend:
+        before = backend.latest_state()
+        start = _start_state(backend, lattice, setup.executor, None)
+        seg = build_segment(
+            run_id=f"trial-{seed}",
+            index=0,
+            start=start,
+            move=move,
+            lattice=lattice,
+            robot=load_robot(setup.robot_file),
+            gait=gait if gait is not None else setup.gait,
+            frequency_hz=frequency_hz,
+        )
+        out = backend.play(seg, until=until)
+        after = out.state if out.state is not None else backend.latest_state()
+        observed = observe_state(after, lattice=lattice, config=setup.executor)
+    return SegmentRun(
+        planned=apply(start, move),
+        observed=observed,
+        outcome=out,
+        start_xy_m=(before.base_pos_m[0], before.base_pos_m[1]),
+        end_xy_m=(after.base_pos_m[0], after.base_pos_m[1]),
+        time_s=after.t_s - before.t_s,
+        energy_j=out.energy_j,
+    )
