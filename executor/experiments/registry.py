@@ -8,6 +8,7 @@ from executor.experiments.base import Experiment
 from lattice_planner.errors import BadInput
 
 EXPERIMENTS: dict[str, str] = {
+    "energy": "executor.experiments.energy:EXPERIMENT",
     "window": "executor.experiments.window:EXPERIMENT",
 }
 

@@ -190,7 +190,7 @@ def goal_run(
         pneumatic=pneumatic,
     )
     with backend:
-        start = _start_state(backend, lattice, setup.executor, start_limbs)
+        start = start_state(backend, lattice, setup.executor, start_limbs)
         gx, gy = lattice.centroid(lattice.cell_at(*goal_xy_m))
         goal = Goal(gx, gy)
         first = planner.plan(
@@ -220,13 +220,14 @@ def goal_run(
     return _measured(result, first, port, final, log, lattice=lattice, goal_xy=(gx, gy), wall=wall)
 
 
-def _start_state(
+def start_state(
     backend: InProcessBackend,
     lattice: Lattice,
     config: ExecutorConfig,
-    limbs: tuple[int, int, int, int] | None,
+    limbs: tuple[int, int, int, int] | None = None,
 ) -> State:
-    """The state the robot was observed in at rest (its spawn cell)."""
+    """The state the robot is observed in (at rest: its spawn cell); ``limbs`` replaces the
+    observed limb order."""
     obs = observe_state(backend.latest_state(), lattice=lattice, config=config)
     if obs.state is None:
         raise RuntimeError(f"the spawned robot is not on the lattice: {obs.reason}")
@@ -305,6 +306,33 @@ class SegmentRun:
         return bool(self.observed.ok and self.observed.state == self.planned)
 
 
+def play_move(
+    backend: InProcessBackend,
+    move: Move,
+    *,
+    start: State,
+    setup: Setup,
+    index: int = 0,
+    frequency_hz: float | None = None,
+    gait: GaitConfig | None = None,
+    until: Any = None,
+) -> tuple[SegmentOutcome, P.RobotState]:
+    """Play ``move`` from ``start`` (the robot's state) to its end, or until ``until(state)``
+    holds; the outcome and the state the robot ended in."""
+    seg = build_segment(
+        run_id="trial",
+        index=index,
+        start=start,
+        move=move,
+        lattice=setup.config.lattice,
+        robot=load_robot(setup.robot_file),
+        gait=gait if gait is not None else setup.gait,
+        frequency_hz=frequency_hz,
+    )
+    out = backend.play(seg, until=until)
+    return out, out.state if out.state is not None else backend.latest_state()
+
+
 def segment_run(
     move: Move,
     *,
@@ -315,11 +343,9 @@ def segment_run(
     perturb: bool = True,
     pneumatic: PneumaticConfig | None = None,
     gait: GaitConfig | None = None,
-    until: Any = None,
     setup: Setup | None = None,
 ) -> SegmentRun:
-    """``move`` from the robot's observed spawn state on ``grid``, played to its end (or until
-    ``until(state)`` holds: the segment is stopped there)."""
+    """``move`` from the robot's observed spawn state on ``grid``, played to its end."""
     setup = setup if setup is not None else Setup.load()
     lattice = setup.config.lattice
     wobble = Perturbation.draw(seed) if perturb else Perturbation()
@@ -328,19 +354,10 @@ def segment_run(
     )
     with backend:
         before = backend.latest_state()
-        start = _start_state(backend, lattice, setup.executor, None)
-        seg = build_segment(
-            run_id=f"trial-{seed}",
-            index=0,
-            start=start,
-            move=move,
-            lattice=lattice,
-            robot=load_robot(setup.robot_file),
-            gait=gait if gait is not None else setup.gait,
-            frequency_hz=frequency_hz,
+        start = start_state(backend, lattice, setup.executor)
+        out, after = play_move(
+            backend, move, start=start, setup=setup, frequency_hz=frequency_hz, gait=gait
         )
-        out = backend.play(seg, until=until)
-        after = out.state if out.state is not None else backend.latest_state()
         observed = observe_state(after, lattice=lattice, config=setup.executor)
     return SegmentRun(
         planned=apply(start, move),
