@@ -312,7 +312,7 @@ def _plot(rows: list[dict], path: Path) -> None:
         a.set_xticks(x, labels)
         a.set_title(title)
         a.set_ylabel(unit)
-        a.legend(fontsize=8)
+        a.legend(fontsize=7, loc="upper left", framealpha=0.6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

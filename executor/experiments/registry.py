@@ -9,6 +9,7 @@ from lattice_planner.errors import BadInput
 
 EXPERIMENTS: dict[str, str] = {
     "energy": "executor.experiments.energy:EXPERIMENT",
+    "paths": "executor.experiments.paths:EXPERIMENT",
     "window": "executor.experiments.window:EXPERIMENT",
 }
 
