@@ -113,6 +113,7 @@ def test_a_backend_that_is_not_installed_is_unavailable_and_a_known_name_unknown
 
 def test_the_same_sweep_runs_on_a_local_dask_cluster_of_two_workers(with_probe, tmp_path):
     import distributed
+
     with distributed.LocalCluster(
         n_workers=2,
         threads_per_worker=1,
@@ -145,3 +146,36 @@ def test_window_quick_runs_real_tumbles_through_the_pool(tmp_path):
     assert at[(0.75, True)]["energy_j"] > 0  # the sim's eq. 9 energy
     assert (out / "window.png").stat().st_size > 10_000
     assert "| pneumatic | 0.75 |" in (out / REPORT).read_text()
+
+
+def test_table_iii_rows_price_the_2p5_m_runs_and_the_saving_from_their_measurements():
+    from executor.experiments import energy
+
+    trials = [t for t in energy.plan(quick=True) if t.get("terrain") == "flat"]
+    results = [
+        {"success": True, "distance_m": 2.5, "time_s": 20.0, "energy_j": 1700.0}  # the paper's
+        if t.get("gait") == "tumble"
+        else {"success": True, "distance_m": 2.0, "time_s": 2.0 / 0.138, "energy_j": 3680.0}
+        for t in trials
+    ]
+    rows = {r["gait"]: r for r in energy.summarise(trials, results)}
+    tumble, crawl = rows["tumble"], rows["crawl"]
+    assert tumble["energy_kj"] == pytest.approx(1.70) and tumble["energy_ratio"] == pytest.approx(1)
+    assert crawl["energy_kj"] == pytest.approx(4.60)  # 1840 J/m over the 2 m it made, x 2.5 m
+    assert tumble["saving_pct"] == pytest.approx(100 * (1 - 680 / 1840))
+    assert tumble["paper_saving_pct"] == pytest.approx(tumble["saving_pct"])
+    assert tumble["slower_pct"] == pytest.approx(10.4) and tumble["slower_target_met"]
+    assert tumble["speed_cm_s"] == pytest.approx(12.5) and crawl["speed_cm_s"] == pytest.approx(
+        13.8
+    )
+
+
+def test_the_window_edges_are_read_off_the_rows_as_the_issue_defines_them():
+    from executor.experiments.window import edges
+
+    rate = {0.35: 0.0, 0.45: 0.2, 0.55: 0.6, 0.65: 1.0, 0.75: 1.0, 0.85: 0.9, 0.95: 0.4, 1.05: 0.0}
+    e = edges([{"f_hz": f, "success_rate": s} for f, s in rate.items()])
+    assert (e["best_hz"], e["lower_edge_hz"], e["upper_edge_hz"]) == (0.75, 0.45, 0.95)
+    assert e["core_met"] and e["upper_met"] and e["lower_met"]
+    flat = edges([{"f_hz": f, "success_rate": 1.0} for f in rate])  # no edge at all
+    assert flat["lower_edge_hz"] is None and not flat["lower_met"] and not flat["upper_met"]

@@ -25,7 +25,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from executor.experiments.base import Experiment, Trial, failed, fmt, group, mean, ratio
-from executor.experiments.plots import pyplot
+from executor.experiments.plots import pyplot, save
 from executor.experiments.trial import (
     Perturbation,
     Setup,
@@ -303,7 +303,7 @@ def _plot(rows: list[dict], path: Path) -> None:
             "k_",
             ms=22,
             mew=3,
-            label=f"{gait}, paper" if k == 0 else None,
+            label="paper (Table III)" if k == 0 else None,
         )
         bx.bar(xs, speed, width=0.36, color=color, label=f"{gait}, ours")
         bx.axhline(PAPER_SPEED_CM_S[gait], color=color, ls="--", lw=1, label=f"{gait}, paper")
@@ -313,9 +313,7 @@ def _plot(rows: list[dict], path: Path) -> None:
         a.set_title(title)
         a.set_ylabel(unit)
         a.legend(fontsize=7, loc="upper left", framealpha=0.6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path, dpi=110)
 
 
 EXPERIMENT = Experiment(

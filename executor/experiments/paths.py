@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from executor.experiments.base import Experiment, Trial, failed, fmt, group, mean
-from executor.experiments.plots import pyplot
+from executor.experiments.plots import pyplot, save
 from executor.experiments.trial import Setup, floor_grid, goal_run
 from lattice_planner.grid import OCCUPIED, OccupancyGrid
 from lattice_planner.maps.loader import default_map_path, load_map
@@ -192,9 +192,7 @@ def _plot(rows: list[dict], path: Path) -> None:
         bx.set_ylabel("speed (cm/s)")
         bx.set_ylim(0, max([20.0, *v]) * 1.1)
         bx.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
 
 
 def _map(ax: Any, grid: OccupancyGrid) -> None:

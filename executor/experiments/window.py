@@ -15,7 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from executor.experiments.base import Experiment, Trial, failed, fmt, group, mean
-from executor.experiments.plots import pyplot
+from executor.experiments.plots import pyplot, save
 from executor.experiments.trial import Setup, floor_grid, segment_run
 from lattice_planner.lattice import Tumble
 
@@ -177,9 +177,7 @@ def _plot(rows: list[dict], path: Path) -> None:
     ax.set_ylim(-5, 105)
     ax.legend(loc="lower center", fontsize=8)
     ax.set_title("Tumble success against frequency")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path, dpi=110)
 
 
 EXPERIMENT = Experiment(
