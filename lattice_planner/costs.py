@@ -43,6 +43,9 @@ class CostRates:
     crawl_energy_natural_j_per_m: float = 2284.0
     tumble_speed_m_per_s: float = 0.125
     crawl_speed_m_per_s: float = 0.138
+    #: cluttered ground (a sheet over bumps): the natural-like figures until the sim's are in
+    tumble_energy_cluttered_j_per_m: float = 728.0
+    crawl_energy_cluttered_j_per_m: float = 2284.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -53,10 +56,18 @@ class CostRates:
                 raise ConfigError(f"costs.{f.name} must be a finite number > 0, got {value!r}")
 
     def tumble_energy_j_per_m(self, terrain: int) -> float:
-        return (self.tumble_energy_flat_j_per_m, self.tumble_energy_natural_j_per_m)[terrain]
+        return (
+            self.tumble_energy_flat_j_per_m,
+            self.tumble_energy_natural_j_per_m,
+            self.tumble_energy_cluttered_j_per_m,
+        )[terrain]
 
     def crawl_energy_j_per_m(self, terrain: int) -> float:
-        return (self.crawl_energy_flat_j_per_m, self.crawl_energy_natural_j_per_m)[terrain]
+        return (
+            self.crawl_energy_flat_j_per_m,
+            self.crawl_energy_natural_j_per_m,
+            self.crawl_energy_cluttered_j_per_m,
+        )[terrain]
 
 
 @dataclass(frozen=True, eq=False)

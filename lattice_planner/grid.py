@@ -10,9 +10,12 @@ import numpy as np
 FREE = 0
 OCCUPIED = 1
 UNKNOWN = 2
-TERRAIN_CLASSES = ("flat", "natural")  # index = terrain code
+#: the planner's terrain classes (index = terrain code): ``natural`` is the paper's natural-like
+#: ground (Table III; a world YAML's ``irregular`` regions), ``cluttered`` a sheet over bumps
+TERRAIN_CLASSES = ("flat", "natural", "cluttered")
 FLAT = 0
 NATURAL = 1
+CLUTTERED = 2
 
 
 @dataclass(frozen=True)
@@ -25,6 +28,27 @@ class Slope:
     y_max_m: float
     angle_rad: float
     heading_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class Relief:
+    """A region of a world YAML whose floor is not flat (axis-aligned box, world metres).
+
+    ``kind`` ``irregular``: seeded random relief, heights 0..``amplitude_m`` with features of
+    ``grain_m``; ``cluttered``: bumps of ``amplitude_m`` every ``grain_m`` under a sheet.
+    ``friction``: the combined coefficient a contact on it sees; ``preset``: its name.
+    """
+
+    kind: str
+    x_min_m: float
+    y_min_m: float
+    x_max_m: float
+    y_max_m: float
+    amplitude_m: float
+    grain_m: float
+    seed: int = 0
+    friction: float = 0.6
+    preset: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +70,12 @@ class OccupancyGrid:
     start_limbs: tuple[int, int, int, int] | None = None
     slopes: tuple[Slope, ...] = field(default_factory=tuple)
     goal_xy_m: tuple[float, float] | None = None
+    relief: tuple[Relief, ...] = field(default_factory=tuple)
+
+    @property
+    def has_ground(self) -> bool:
+        """Whether the floor is not flat everywhere (slopes or relief)."""
+        return any(s.angle_rad > 0 for s in self.slopes) or bool(self.relief)
 
     @property
     def height(self) -> int:

@@ -24,7 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from executor.robot.model import RobotModel, limb_axis
-from executor.wire.protocol import BadInput, WorldBox, WorldRegion, WorldSlope, WorldSpec
+from executor.wire.protocol import (
+    BadInput,
+    WorldBox,
+    WorldGround,
+    WorldRegion,
+    WorldSlope,
+    WorldSpec,
+)
 from sim_backend.model import (
     N_LIMBS,
     SimConfig,
@@ -193,14 +200,40 @@ class BulletWorld:
         self.floor = self._static(bc.createCollisionShape(pb.GEOM_PLANE), (0.0, 0.0, 0.0))
         self.floor_friction = world.floor_friction if world is not None else self.sim.floor_friction
         self.regions: list[WorldRegion] = list(world.regions) if world is not None else []
+        self.ground_body: int | None = None
         if world is None:
             return
         for b in world.boxes:
             self.add_box(b)
-        for s in world.slopes:
-            self._add_slope(s)
+        if world.ground is not None:
+            self._add_ground(world.ground)
+        else:
+            for s in world.slopes:
+                self._add_slope(s)
         for r in self.regions:
             self._region_visual(r)
+
+    def _add_ground(self, g: WorldGround) -> None:
+        """The floor's heights as one heightfield (the plane stays 1 mm below, off the map).
+
+        Bullet's heightfield data runs along x first (``numHeightfieldRows`` = samples in x),
+        is centred on its body in x and y, and vertically on (min + max) / 2
+        (docs/simulation.md, heightfields)."""
+        heights = np.asarray(g.heights_m, dtype=float)
+        shape = self.bc.createCollisionShape(
+            pb.GEOM_HEIGHTFIELD,
+            meshScale=[g.cell_m, g.cell_m, 1.0],
+            heightfieldData=heights.tolist(),
+            numHeightfieldRows=g.n_x,
+            numHeightfieldColumns=g.n_y,
+        )
+        centre = (
+            g.origin_x_m + (g.n_x - 1) * g.cell_m / 2,
+            g.origin_y_m + (g.n_y - 1) * g.cell_m / 2,
+            (float(heights.min()) + float(heights.max())) / 2,
+        )
+        self.ground_body = self._static(shape, centre)
+        self.bc.resetBasePositionAndOrientation(self.floor, [0.0, 0.0, -1e-3], [0, 0, 0, 1])
 
     def _add_slope(self, s: WorldSlope) -> None:
         """A ramp: the slope's rectangle rising along its heading, as one convex wedge."""
@@ -398,14 +431,39 @@ class BulletWorld:
         cx = sum(t[0] for t in tips_xy) / 3.0 + xy_jitter_m * float(self.rng.standard_normal())
         cy = sum(t[1] for t in tips_xy) / 3.0 + xy_jitter_m * float(self.rng.standard_normal())
         reach = self.robot.hub_radius_m + self.robot.limb_length_m - self.sim.tip_radius_m
-        z = reach / 3.0 + self.sim.tip_radius_m + self.sim.spawn_clearance_m
-        self.bc.resetBasePositionAndOrientation(self.body, [cx, cy, z], quat_from_matrix(rot))
+        lift = reach / 3.0 + self.sim.tip_radius_m + self.sim.spawn_clearance_m
+        origin, normal = self._ground_plane(tips_xy, (cx, cy))
+        rot = _tilt_onto(normal) @ rot
+        pos = origin + lift * normal
+        self.bc.resetBasePositionAndOrientation(self.body, pos.tolist(), quat_from_matrix(rot))
         self.bc.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
         for j in self.joint_ids:
             self.bc.resetJointState(self.body, j, 0.0, 0.0)
         self.targets = np.zeros(len(self.joint_ids))
         self._update_friction(force=True)
         self.run(self.targets, max(1, int(round(self.sim.settle_s / self.sim.dt_s))))
+
+    def _ground_plane(
+        self, tips_xy: Sequence[Sequence[float]], centre_xy: tuple[float, float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(point above ``centre_xy`` on the plane through the ground under the three tips, its
+        upward unit normal): the floor's own on flat ground; a slope's or the relief's elsewhere
+        (the highest surface under each tip, so the robot is never placed inside a body)."""
+        pts = []
+        for x, y in tips_xy:
+            z, _ = self.height_at(float(x), float(y))
+            pts.append((float(x), float(y), max(z, 0.0) if math.isfinite(z) else 0.0))
+        p = np.asarray(pts)
+        normal = np.cross(p[1] - p[0], p[2] - p[0])
+        if np.linalg.norm(normal) < 1e-12:
+            normal = np.array([0.0, 0.0, 1.0])
+        normal = normal / np.linalg.norm(normal)
+        if normal[2] < 0:
+            normal = -normal
+        mean = p.mean(axis=0)
+        x, y = centre_xy
+        z = mean[2] - (normal[0] * (x - mean[0]) + normal[1] * (y - mean[1])) / normal[2]
+        return np.array([x, y, z]), normal
 
     def spawn_from_world(self) -> None:
         """Spawn as the WorldSpec says (its start state and tips), with the [sim] perturbations."""
@@ -491,11 +549,17 @@ class BulletWorld:
         self.targets = np.asarray(q, dtype=float)
 
     def height_at(self, x: float, y: float) -> tuple[float, bool]:
-        """(z of the first environment surface below (x, y, 5 m), whether it is a box or slope)."""
-        hit = self.bc.rayTest([x, y, 5.0], [x, y, -1.0])[0]
-        if hit[0] < 0:
-            return -math.inf, False
-        return float(hit[3][2]), hit[0] != self.floor
+        """(z of the first environment surface below (x, y, 5 m), the robot passed through;
+        whether it is a box or slope: not the floor, whether plane or heightfield)."""
+        top = 5.0
+        for _ in range(64):  # the robot itself is passed through: the ray goes on below it
+            hit = self.bc.rayTest([x, y, top], [x, y, -1.0])[0]
+            if hit[0] < 0:
+                return -math.inf, False
+            if hit[0] != self.body:
+                return float(hit[3][2]), hit[0] not in (self.floor, self.ground_body)
+            top = float(hit[3][2]) - 1e-4
+        return -math.inf, False
 
     def set_gravity(self, g_m_s2: float) -> None:
         self.bc.setGravity(0.0, 0.0, -g_m_s2)
@@ -670,6 +734,19 @@ class BulletWorld:
                 bc.disconnect()
             except Exception:  # already disconnected (GUI closed by the user)
                 pass
+
+
+def _tilt_onto(normal: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking world z onto ``normal`` (a unit vector, z > 0)."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, normal)
+    s = float(np.linalg.norm(axis))
+    c = float(normal @ z)
+    if s < 1e-12:
+        return np.eye(3)
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1 - c) * (kx @ kx)
 
 
 def _rect_key(b: WorldBox) -> tuple[float, float, float, float]:

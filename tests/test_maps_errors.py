@@ -463,6 +463,62 @@ CASES = [
         "class",
     ),
     (
+        "world-relief-polygon",
+        {"m.yaml": world("terrain:\n  - {class: irregular, polygon: [[0, 0], [1, 0], [0, 1]]}\n")},
+        "m.yaml",
+        "terrain[0]` (irregular) needs a `box`",
+    ),
+    (
+        "world-relief-preset",
+        {"m.yaml": world("terrain:\n  - {class: irregular, preset: mud, box: [0, 0, 1, 1]}\n")},
+        "m.yaml",
+        "terrain[0].preset",
+    ),
+    (
+        "world-relief-amplitude",
+        {
+            "m.yaml": world(
+                "terrain:\n  - {class: irregular, amplitude_m: 0.5, box: [0, 0, 1, 1]}\n"
+            )
+        },
+        "m.yaml",
+        "terrain[0].amplitude_m` must be <= 0.1",
+    ),
+    (
+        "world-relief-grain",
+        {"m.yaml": world("terrain:\n  - {class: irregular, grain_m: 0, box: [0, 0, 1, 1]}\n")},
+        "m.yaml",
+        "terrain[0].grain_m",
+    ),
+    (
+        "world-relief-seed",
+        {"m.yaml": world("terrain:\n  - {class: cluttered, seed: -1, box: [0, 0, 1, 1]}\n")},
+        "m.yaml",
+        "terrain[0].seed",
+    ),
+    (
+        "world-relief-key-of-other-kind",
+        {"m.yaml": world("terrain:\n  - {class: cluttered, preset: sand, box: [0, 0, 1, 1]}\n")},
+        "m.yaml",
+        "terrain[0]` (cluttered) has unknown key(s) ['preset']",
+    ),
+    (
+        "world-relief-key-on-flat",
+        {"m.yaml": world("terrain:\n  - {class: natural, grain_m: 0.1, box: [0, 0, 1, 1]}\n")},
+        "m.yaml",
+        "terrain[0]` (natural) has unknown key(s) ['grain_m']",
+    ),
+    (
+        "world-relief-bump-text",
+        {
+            "m.yaml": world(
+                "terrain:\n  - {class: cluttered, bump_height_m: high, box: [0, 0, 1, 1]}\n"
+            )
+        },
+        "m.yaml",
+        "terrain[0].bump_height_m` must be a number",
+    ),
+    (
         "world-slope-steep",
         {"m.yaml": world("slopes:\n  - {box: [0, 0, 1, 1], angle_deg: 45}\n")},
         "m.yaml",

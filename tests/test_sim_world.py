@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -101,20 +102,24 @@ def test_robot_spawns_at_rest_in_the_start_state_with_the_lattice_footprint(defa
     assert max(abs(s - cfg.lattice.side_m) / cfg.lattice.side_m for s in sides) < 0.05
 
 
-def test_slopes_become_ramps(tmp_path):
+def test_slopes_become_the_floor_heightfield(tmp_path):
+    """A slope is part of the floor (one heightfield); a spec without ground gets a ramp."""
     path = tmp_path / "ramp.yaml"
     path.write_text(
         "bounds: [0.0, 0.0, 4.0, 3.0]\nresolution: 0.05\n"
         "slopes:\n  - {box: [2.0, 1.0, 3.0, 2.0], angle_deg: 20, heading_deg: 0}\n"
     )
     spec = world_from_map(path)
-    w = BulletWorld(robot=ROBOT, sim=SIM, world=spec)
-    try:
-        z, hit = w.height_at(2.5, 1.5)
-        assert hit and z == pytest.approx(0.5 * math.tan(math.radians(20)), abs=2e-3)
-        assert w.height_at(1.5, 1.5) == pytest.approx((0.0, False), abs=1e-3)
-    finally:
-        w.close()
+    assert spec.ground is not None
+    for world in (spec, msgspec.structs.replace(spec, ground=None)):
+        w = BulletWorld(robot=ROBOT, sim=SIM, world=world)
+        try:
+            z, hit = w.height_at(2.5, 1.5)
+            assert z == pytest.approx(0.5 * math.tan(math.radians(20)), abs=2e-3)
+            assert hit == (world.ground is None)  # a ramp body, or the floor itself
+            assert w.height_at(1.5, 1.5) == pytest.approx((0.0, False), abs=1.5e-3)
+        finally:
+            w.close()
 
 
 def test_bullet_tip_matches_the_executor_limb_frames():

@@ -626,12 +626,49 @@ class WorldSlope(_WorldRect, frozen=True):
     heading_rad: float = 0.0
 
 
+#: the most height samples a WorldGround may carry (1000 x 1000)
+MAX_GROUND_SAMPLES = 1_000_000
+
+
+class WorldGround(msgspec.Struct, frozen=True, kw_only=True):
+    """The floor's height, sampled on a regular grid: what a simulator builds as a heightfield.
+
+    ``heights_m[j * n_x + i]`` is the height at (origin_x_m + i cell_m, origin_y_m + j cell_m);
+    it holds the map's slopes and relief (lattice_planner.maps.ground).
+    """
+
+    origin_x_m: float
+    origin_y_m: float
+    cell_m: float
+    n_x: int
+    n_y: int
+    heights_m: list[float]
+
+    def __post_init__(self) -> None:
+        if not (self.cell_m > 0 and math.isfinite(self.cell_m)):
+            raise ValueError(f"ground cell_m must be a finite number > 0, got {self.cell_m}")
+        if not (2 <= self.n_x and 2 <= self.n_y and self.n_x * self.n_y <= MAX_GROUND_SAMPLES):
+            raise ValueError(
+                f"ground must be at least 2 x 2 samples and at most {MAX_GROUND_SAMPLES}, "
+                f"got {self.n_x} x {self.n_y}"
+            )
+        if len(self.heights_m) != self.n_x * self.n_y:
+            raise ValueError(
+                f"ground heights_m holds {len(self.heights_m)} values, n_x * n_y = "
+                f"{self.n_x * self.n_y}"
+            )
+        if not all(math.isfinite(h) and abs(h) <= 100.0 for h in self.heights_m):
+            raise ValueError("ground heights_m must be finite and within +-100 m")
+
+
 class WorldSpec(_Msg, frozen=True):
     """Everything a simulator needs to build the world of a map and spawn the robot.
 
     The robot spawns in ``spawn_state``.
 
     ``spawn_tips_xy_m``: the world xy of the three ground tips at slots 0, 1, 2 of the start cell.
+    ``ground``: the floor's heights when it is not flat (then the simulator builds it as one
+    heightfield, slopes included, instead of ramps); None: a flat floor (and ``slopes`` ramps).
     """
 
     bounds_m: list[float]
@@ -643,6 +680,7 @@ class WorldSpec(_Msg, frozen=True):
     spawn_tips_xy_m: list[list[float]]
     floor_friction: float = 0.6
     source: str = ""
+    ground: WorldGround | None = None
 
 
 # --------------------------------------------------------------------------- codec

@@ -8,7 +8,11 @@
   ``friction_natural`` (default 0.8: gravel and grass grip more than the lab
   floor); the rest of the floor has ``friction_flat`` (default 0.6, the paper's
   floor). These are the combined coefficients a contact should see.
-- World-YAML slopes are passed through (the simulator builds ramps).
+- World-YAML slopes are passed through; a map whose floor is not flat (slopes, ``irregular``
+  or ``cluttered`` relief) also gets ``ground``: its heights every 2 cm
+  (``lattice_planner.maps.ground``, the samples the planner costs), which the simulator builds
+  as one heightfield. Each relief region is a friction region too (its preset's friction,
+  after the ``natural`` ones, so it wins). ROS and MovingAI maps have a flat floor.
 - Spawn: the cell holding ``start_xy_m`` (default: the map's start, else
   (0.7, 0.7)) with limbs ``start_limbs`` (default: the map's, else the standard
   (1, 2, 3, 0)); a start cell that the planner's free-space rule blocks, or
@@ -33,6 +37,7 @@ from lattice_planner.errors import BadInput, OffMap, StartBlocked
 from lattice_planner.freespace import compute_free_space
 from lattice_planner.grid import NATURAL, OCCUPIED, OccupancyGrid, Slope
 from lattice_planner.lattice import STANDARD_LIMBS, Lattice, State, validate_limbs
+from lattice_planner.maps.ground import height_map
 from lattice_planner.maps.loader import default_map_path, load_map, resolve_map_path
 from lattice_planner.pose import Pose
 
@@ -144,23 +149,60 @@ def world_from_grid(
             P.WorldBox(x_min_m=x0, y_min_m=y0, x_max_m=x1, y_max_m=y1, height_m=float(box_height_m))
             for x0, y0, x1, y1 in _rects_m(grid, grid.occ == OCCUPIED)
         ],
-        regions=[
-            P.WorldRegion(
-                x_min_m=x0,
-                y_min_m=y0,
-                x_max_m=x1,
-                y_max_m=y1,
-                friction=float(friction_natural),
-                terrain="natural",
-            )
-            for x0, y0, x1, y1 in _rects_m(grid, grid.terrain == NATURAL)
-        ],
+        regions=list(friction_regions(grid, friction_natural)),
         slopes=[_slope(s) for s in grid.slopes],
         lattice=P.LatticeMsg(**lattice.to_json()),
         spawn_state=list(state.as_tuple()),
         spawn_tips_xy_m=[list(v) for v in lattice.vertices(state.cell)],
         floor_friction=float(friction_flat),
         source=str(grid.source),
+        ground=ground_of(grid),
+    )
+
+
+def friction_regions(grid: OccupancyGrid, friction_natural: float) -> tuple[P.WorldRegion, ...]:
+    """The floor's friction regions: ``natural`` pixels, then each relief region's own."""
+    natural = [
+        P.WorldRegion(
+            x_min_m=x0,
+            y_min_m=y0,
+            x_max_m=x1,
+            y_max_m=y1,
+            friction=float(friction_natural),
+            terrain="natural",
+        )
+        for x0, y0, x1, y1 in _rects_m(grid, grid.terrain == NATURAL)
+    ]
+    relief = [
+        P.WorldRegion(
+            x_min_m=r.x_min_m,
+            y_min_m=r.y_min_m,
+            x_max_m=r.x_max_m,
+            y_max_m=r.y_max_m,
+            friction=float(r.friction),
+            terrain=f"{r.kind}:{r.preset}",
+        )
+        for r in grid.relief
+    ]
+    return tuple(natural + relief)
+
+
+def ground_of(grid: OccupancyGrid) -> P.WorldGround | None:
+    """The heights of a floor that is not flat (None: flat), rounded to 0.01 mm."""
+    try:
+        heights = height_map(grid)
+    except ValueError as exc:
+        raise BadInput(f"{grid.source}: {exc}") from None
+    if heights is None:
+        return None
+    ny, nx = heights.shape
+    return P.WorldGround(
+        origin_x_m=heights.origin_x_m,
+        origin_y_m=heights.origin_y_m,
+        cell_m=heights.cell_m,
+        n_x=nx,
+        n_y=ny,
+        heights_m=np.round(heights.heights_m, 5).ravel().tolist(),
     )
 
 

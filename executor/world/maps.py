@@ -24,9 +24,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from executor.wire import protocol as P
-from executor.world.bridge import BOX_HEIGHT_M, FRICTION_NATURAL, merge_rectangles, rect_m
+from executor.world.bridge import (
+    BOX_HEIGHT_M,
+    FRICTION_NATURAL,
+    friction_regions,
+    merge_rectangles,
+    rect_m,
+)
 from lattice_planner.errors import Unavailable
-from lattice_planner.grid import NATURAL, OCCUPIED, OccupancyGrid
+from lattice_planner.grid import OCCUPIED, OccupancyGrid
 from lattice_planner.maps.patch import (
     PatchShape,
     apply_shapes,
@@ -288,7 +294,9 @@ class WorldTracker:
     ) -> None:
         self.keeper = MapKeeper(grid, robot=robot, fetch=fetch)
         self.box_height_m = spec.boxes[0].height_m if spec.boxes else BOX_HEIGHT_M
-        self.friction_natural = next((r.friction for r in spec.regions), FRICTION_NATURAL)
+        self.friction_natural = next(
+            (r.friction for r in spec.regions if r.terrain == "natural"), FRICTION_NATURAL
+        )
         self._rects = self._rectangles(grid)
 
     @staticmethod
@@ -322,17 +330,4 @@ class WorldTracker:
             self._rects = self._rectangles(change.taken.after)
 
     def regions_of(self, grid: OccupancyGrid) -> tuple[P.WorldRegion, ...]:
-        out = []
-        for rect in merge_rectangles(grid.terrain == NATURAL):
-            x0, y0, x1, y1 = rect_m(grid, rect)
-            out.append(
-                P.WorldRegion(
-                    x_min_m=x0,
-                    y_min_m=y0,
-                    x_max_m=x1,
-                    y_max_m=y1,
-                    friction=self.friction_natural,
-                    terrain="natural",
-                )
-            )
-        return tuple(out)
+        return friction_regions(grid, self.friction_natural)

@@ -22,6 +22,7 @@ from lattice_planner.grid import (
     TERRAIN_CLASSES,
     UNKNOWN,
     OccupancyGrid,
+    Relief,
     Slope,
 )
 from lattice_planner.lattice import validate_limbs
@@ -229,19 +230,104 @@ def _frame(path: Path, doc: dict[str, Any], resolution_m: float | None) -> _Rast
     return _Raster(path=path, bounds=bounds, res=res, height=height, width=width)
 
 
-def _terrain(raster: _Raster, regions: list[dict[str, Any]]) -> np.ndarray:
-    """The terrain layer: flat, then each region's class in file order (later wins)."""
+#: the relief presets of ``irregular`` regions: (friction, amplitude_m, grain_m). Chosen to
+#: span natural ground, not measured: sand (loose, low grip, long gentle dunes), pebbles (high
+#: grip, short sharp relief), grass (highest grip, tufts); the keys of a region override them.
+IRREGULAR_PRESETS: dict[str, tuple[float, float, float]] = {
+    "sand": (0.5, 0.015, 0.20),
+    "pebbles": (0.7, 0.02, 0.05),
+    "grass": (0.9, 0.015, 0.10),
+}
+#: a ``cluttered`` region's defaults: fabric over bumps (friction, bump height, spacing)
+CLUTTERED_DEFAULTS = (0.6, 0.03, 0.15)
+#: the terrain classes a world YAML names, and the planner class each paints
+WORLD_TERRAIN = {**{c: c for c in TERRAIN_CLASSES}, "irregular": "natural"}
+_RELIEF_KEYS = {
+    "irregular": ("preset", "amplitude_m", "grain_m", "seed", "friction"),
+    "cluttered": ("bump_height_m", "spacing_m", "seed", "friction"),
+}
+MAX_RELIEF_M = 0.10
+GRAIN_RANGE_M = (0.04, 2.0)
+
+
+def _relief(raster: _Raster, shape: dict[str, Any], where: str) -> Relief:
+    """The relief of an ``irregular`` or ``cluttered`` terrain entry (a box)."""
+    path, kind = raster.path, shape["class"]
+    if "box" not in shape or "polygon" in shape:
+        raise MapFileError(path, f"`{where}` ({kind}) needs a `box` (relief regions are boxes)")
+    x0, y0, x1, y1 = box(path, shape["box"], f"{where}.box")
+    if kind == "irregular":
+        preset = shape.get("preset", "pebbles")
+        if preset not in IRREGULAR_PRESETS:
+            raise MapFileError(
+                path,
+                f"`{where}.preset` must be one of {', '.join(IRREGULAR_PRESETS)}, "
+                f"got {describe(preset)}",
+            )
+        friction, amp, grain = IRREGULAR_PRESETS[preset]
+        amp_key, grain_key = "amplitude_m", "grain_m"
+    else:
+        preset = "sheet"
+        friction, amp, grain = CLUTTERED_DEFAULTS
+        amp_key, grain_key = "bump_height_m", "spacing_m"
+    seed = shape.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise MapFileError(
+            path, f"`{where}.seed` must be an integer 0..2^32-1, got {describe(seed)}"
+        )
+    return Relief(
+        kind=kind,
+        x_min_m=x0,
+        y_min_m=y0,
+        x_max_m=x1,
+        y_max_m=y1,
+        amplitude_m=number(
+            path, shape.get(amp_key, amp), f"{where}.{amp_key}", lo=0.0, hi=MAX_RELIEF_M
+        ),
+        grain_m=number(
+            path,
+            shape.get(grain_key, grain),
+            f"{where}.{grain_key}",
+            lo=GRAIN_RANGE_M[0],
+            hi=GRAIN_RANGE_M[1],
+        ),
+        seed=seed,
+        friction=number(
+            path, shape.get("friction", friction), f"{where}.friction", lo=0.05, hi=2.0
+        ),
+        preset=str(preset),
+    )
+
+
+def _terrain(
+    raster: _Raster, regions: list[dict[str, Any]]
+) -> tuple[np.ndarray, tuple[Relief, ...]]:
+    """The terrain layer (flat, then each region's class in file order: later wins) and the
+    relief of the ``irregular`` / ``cluttered`` regions."""
     terrain = raster.layer(FLAT)
+    relief = []
     for i, shape in enumerate(regions):
         cls = shape.get("class")
-        if cls not in TERRAIN_CLASSES:
+        where = f"terrain[{i}]"
+        if cls not in WORLD_TERRAIN:
             raise MapFileError(
                 raster.path,
-                f"`terrain[{i}].class` must be one of {', '.join(TERRAIN_CLASSES)}, "
-                f"got {describe(cls)}",
+                f"`{where}.class` must be one of {', '.join(WORLD_TERRAIN)}, got {describe(cls)}",
             )
-        raster.paint(terrain, shape, f"terrain[{i}]", TERRAIN_CLASSES.index(cls))
-    return terrain
+        allowed = _RELIEF_KEYS.get(cls, ())
+        extra = sorted(
+            str(k) for k in shape if k not in ("box", "polygon", "name", "class", *allowed)
+        )
+        if extra:
+            raise MapFileError(
+                raster.path,
+                f"`{where}` ({cls}) has unknown key(s) {extra}"
+                + (f" (a {cls} region takes: {', '.join(allowed)})" if allowed else ""),
+            )
+        if cls in _RELIEF_KEYS:
+            relief.append(_relief(raster, shape, where))
+        raster.paint(terrain, shape, where, TERRAIN_CLASSES.index(WORLD_TERRAIN[cls]))
+    return terrain, tuple(relief)
 
 
 def load_world(
@@ -251,7 +337,9 @@ def load_world(
     raster = _frame(path, doc, resolution_m)
     unknown = _shape_list(path, doc, "unknown")
     obstacles = _shape_list(path, doc, "obstacles")
-    regions = _shape_list(path, doc, "terrain", extra=("class",))
+    regions = _shape_list(
+        path, doc, "terrain", extra=("class", *{k for keys in _RELIEF_KEYS.values() for k in keys})
+    )
     slopes = _slopes(path, doc)
     start_xy, start_limbs = _start(path, doc, raster.bounds)
     goal = None if doc.get("goal") is None else _xy(path, doc["goal"], "goal", raster.bounds)
@@ -260,9 +348,11 @@ def load_world(
         raster.paint(occ, shape, f"unknown[{i}]", UNKNOWN)
     for i, shape in enumerate(obstacles):
         raster.paint(occ, shape, f"obstacles[{i}]", OCCUPIED)
+    terrain, relief = _terrain(raster, regions)
     return OccupancyGrid(
         occ=occ,
-        terrain=_terrain(raster, regions),
+        terrain=terrain,
+        relief=relief,
         resolution_m=raster.res,
         origin_x_m=raster.x0,
         origin_y_m=raster.y0,
