@@ -11,8 +11,9 @@ Distance = the hub's measured displacement, time = sim time (the
 tumbles' settle holds included), speed = distance / time, energy per metre = energy /
 distance; ``energy_kj`` is the energy of the 2.5 m (energy per metre x 2.5 m).
 
-"natural": the world's natural-like terrain class over the whole floor (see
-``NATURAL_GROUND``). The paper's figures known to this project are the 0.75 Hz columns
+"natural": the world's natural-like ground, ``irregular`` relief over the whole floor (a
+PyBullet heightfield), presets pebbles / sand / grass in turn by trial (``NATURAL_GROUND``).
+The paper's figures known to this project are the 0.75 Hz columns
 (docs/lattice_spec.md "Default costs": 680 / 1840 J/m flat, 728 / 2284 J/m natural, from 2.5 m
 runs) and the mean speeds (tumble 12.5, crawl 13.8 cm/s); of the other four columns only the
 range of the savings (59-68 %) is known here.
@@ -50,8 +51,12 @@ TRIALS, QUICK_TRIALS = 3, 1
 CRAWL_LIMIT_S = 300.0
 #: cycles of one crawl segment (the robot file's upper bound of cycles_per_step)
 CRAWL_SEGMENT_CYCLES = 20.0
-#: the world's ground for "natural" (the terrain class of the map's cells)
-NATURAL_GROUND = "natural friction region (friction 0.8 over a flat floor)"
+#: the world's natural-like ground: ``irregular`` relief (docs/maps.md), presets in turn
+NATURAL_PRESETS = ("pebbles", "sand", "grass")
+NATURAL_GROUND = (
+    "the world's irregular relief over the whole floor (docs/maps.md: presets pebbles, sand, "
+    "grass taken in turn by trial index, relief seeded by the trial)"
+)
 #: the paper's Table III as far as this project has it: J/m by (terrain, f_hz)
 PAPER_J_PER_M = {
     ("flat", 0.75): {"tumble": 680.0, "crawl": 1840.0},
@@ -76,11 +81,18 @@ def plan(*, trials: int | None = None, quick: bool = False) -> list[Trial]:
 
 def run_trial(trial: Trial) -> dict:
     setup = Setup.load()
-    grid = floor_grid(size_m=FLOOR_M, start_xy_m=START_XY, terrain=trial.get("terrain"))
+    ground = natural_ground(trial) if trial.get("terrain") == "natural" else None
+    grid = floor_grid(size_m=FLOOR_M, start_xy_m=START_XY, ground=ground)
     f = float(trial.get("f_hz"))
-    if trial.get("gait") == "tumble":
-        return _tumble(trial, setup, grid, f)
-    return _crawl(trial, setup, grid, f)
+    run = _tumble if trial.get("gait") == "tumble" else _crawl
+    return {**run(trial, setup, grid, f), "ground": ground}
+
+
+def natural_ground(trial: Trial) -> dict:
+    """The natural-like ground of a trial: the world's ``irregular`` relief, its preset taken
+    in turn (pebbles, sand, grass: the paper's natural-like terrain), seeded by the trial."""
+    preset = NATURAL_PRESETS[trial.index % len(NATURAL_PRESETS)]
+    return {"class": "irregular", "preset": preset, "seed": trial.seed}
 
 
 def _tumble(trial: Trial, setup: Setup, grid, f: float) -> dict:

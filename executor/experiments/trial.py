@@ -270,19 +270,21 @@ def floor_grid(
     *,
     size_m: tuple[float, float],
     start_xy_m: tuple[float, float],
-    terrain: str = "flat",
+    ground: dict[str, Any] | None = None,
     obstacles: list[dict[str, Any]] | None = None,
     name: str = "floor",
 ) -> OccupancyGrid:
-    """An open floor of ``size_m`` (flat, or the whole floor ``terrain``), in memory."""
+    """An open floor of ``size_m``, in memory: flat, or the whole floor the world-YAML terrain
+    entry ``ground`` without its box (``{"class": "irregular", "preset": "sand", "seed": 3}``;
+    docs/maps.md)."""
     w, h = size_m
     doc: dict[str, Any] = {
         "bounds": [0.0, 0.0, w, h],
         "resolution": 0.05,
         "start": {"xy": list(start_xy_m), "limbs": [1, 2, 3, 0]},
     }
-    if terrain != "flat":
-        doc["terrain"] = [{"class": terrain, "box": [0.0, 0.0, w, h]}]
+    if ground is not None:
+        doc["terrain"] = [{**ground, "box": [0.0, 0.0, w, h]}]
     if obstacles:
         doc["obstacles"] = obstacles
     return load_world(Path(f"<{name}>"), doc)
