@@ -345,9 +345,11 @@ def segment_run(
     perturb: bool = True,
     pneumatic: PneumaticConfig | None = None,
     gait: GaitConfig | None = None,
+    watch: Any = None,
     setup: Setup | None = None,
 ) -> SegmentRun:
-    """``move`` from the robot's observed spawn state on ``grid``, played to its end."""
+    """``move`` from the robot's observed spawn state on ``grid``, played to its end;
+    ``watch(state)`` sees every state report on the way."""
     setup = setup if setup is not None else Setup.load()
     lattice = setup.config.lattice
     wobble = Perturbation.draw(seed) if perturb else Perturbation()
@@ -358,7 +360,13 @@ def segment_run(
         before = backend.latest_state()
         start = start_state(backend, lattice, setup.executor)
         out, after = play_move(
-            backend, move, start=start, setup=setup, frequency_hz=frequency_hz, gait=gait
+            backend,
+            move,
+            start=start,
+            setup=setup,
+            frequency_hz=frequency_hz,
+            gait=gait,
+            until=None if watch is None else lambda state: bool(watch(state)) and False,
         )
         observed = observe_state(after, lattice=lattice, config=setup.executor)
     return SegmentRun(

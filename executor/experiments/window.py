@@ -44,6 +44,11 @@ def run_trial(trial: Trial) -> dict:
     pneumatic = setup.pneumatic
     if not trial.get("pneumatic"):
         pneumatic = replace(pneumatic, limbs_follow="command")
+    peak = [0.0]
+
+    def note(state) -> None:
+        peak[0] = max([peak[0], *(state.pressures_bar or [])])
+
     run = segment_run(
         Tumble(trial.index % 3),
         seed=trial.seed,
@@ -51,6 +56,7 @@ def run_trial(trial: Trial) -> dict:
         start_xy_m=START_XY,
         frequency_hz=float(trial.get("f_hz")),
         pneumatic=pneumatic,
+        watch=note,
         setup=setup,
     )
     dx = run.end_xy_m[0] - run.start_xy_m[0]
@@ -63,6 +69,7 @@ def run_trial(trial: Trial) -> dict:
         "step_m": (dx * dx + dy * dy) ** 0.5,
         "time_s": run.time_s,
         "energy_j": run.energy_j,
+        "peak_pressure_bar": peak[0],
     }
 
 
@@ -84,6 +91,7 @@ def summarise(trials: list[Trial], results: list[dict]) -> list[dict]:
                 "success_rate": len(ok) / len(rs),
                 "step_m": mean([r["step_m"] for r in ok]),
                 "energy_j": mean([r["energy_j"] for r in ok]),
+                "peak_pressure_bar": mean([r["peak_pressure_bar"] for r in rs if not failed(r)]),
                 "paper_sim_tumbles": in_paper(c["f_hz"], PAPER_SIM_HZ),
                 "paper_rig_tumbles": in_paper(c["f_hz"], PAPER_RIG_HZ),
             }
@@ -126,8 +134,8 @@ def report(rows: list[dict], out: Path) -> str:
         f"{PAPER_RIG_HZ[1]} Hz, best {PAPER_BEST_HZ} Hz.",
         "",
         "| f (Hz) | success, pneumatic | success, no plant | step (m), pneumatic | "
-        "energy (J), pneumatic | paper sim | paper rig |",
-        "|---|---|---|---|---|---|---|",
+        "energy (J), pneumatic | peak muscle pressure reached (bar) | paper sim | paper rig |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     by = {(r["f_hz"], r["pneumatic"]): r for r in rows}
     for f in sorted({r["f_hz"] for r in rows}):
@@ -136,6 +144,7 @@ def report(rows: list[dict], out: Path) -> str:
             f"| {f:.2f} | {fmt(p.get('success_rate'))} ({p.get('trials', 0)}) | "
             f"{fmt(c.get('success_rate'))} ({c.get('trials', 0)}) | "
             f"{fmt(p.get('step_m'), '.3f')} | {fmt(p.get('energy_j'), '.0f')} | "
+            f"{fmt(p.get('peak_pressure_bar'))} | "
             f"{_tumbles(f, PAPER_SIM_HZ)} | {_tumbles(f, PAPER_RIG_HZ)} |"
         )
     lines += ["", "| model | best (Hz) | lower edge (Hz) | upper edge (Hz) | min success "
