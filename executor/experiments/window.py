@@ -170,23 +170,37 @@ def _met(ok: bool) -> str:
 
 def _plot(rows: list[dict], path: Path) -> None:
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.axvspan(*PAPER_SIM_HZ, color="0.85", label="paper sim window")
-    ax.axvspan(*PAPER_RIG_HZ, color="0.65", alpha=0.6, label="paper rig window")
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2))
+    ax.axvspan(*PAPER_SIM_HZ, color="0.88", label="paper sim window")
+    ax.axvspan(*PAPER_RIG_HZ, color="0.7", alpha=0.6, label="paper rig window")
     ax.axvline(PAPER_BEST_HZ, color="k", ls=":", lw=1, label="paper best 0.75 Hz")
-    for pneu, style, label in (
-        (True, "o-", "ours, pneumatic model"),
-        (False, "s--", "ours, no plant"),
-    ):
+    styles = {
+        True: ("tab:blue", "o", 9, "pneumatic model"),
+        False: ("tab:orange", "s", 4, "no plant"),
+    }
+    for pneu, (color, marker, size, label) in styles.items():
         rs = sorted((r for r in rows if r["pneumatic"] is pneu), key=lambda r: r["f_hz"])
-        ax.plot([r["f_hz"] for r in rs], [100 * r["success_rate"] for r in rs], style, label=label)
+        fs = [r["f_hz"] for r in rs]
+        ax.plot(fs, [100 * r["success_rate"] for r in rs], marker=marker, ms=size, color=color,
+                mfc="none" if pneu else color, label=f"ours, {label}")  # fmt: skip
+        bx.plot(fs, [r["step_m"] for r in rs], marker=marker, ms=size / 1.5, color=color,
+                label=f"step (m), {label}")  # fmt: skip
     ax.axhline(50, color="r", lw=0.8, ls="--")
     ax.set_xlabel("actuation frequency (Hz)")
     ax.set_ylabel("tumbles landed in the planned cell (%)")
     ax.set_ylim(-5, 105)
     ax.legend(loc="lower center", fontsize=8)
     ax.set_title("Tumble success against frequency")
-    save(fig, path, dpi=110)
+    bx.axhline(0.254, color="k", ls=":", lw=1, label="lattice step a / sqrt 3")
+    bx.set_xlabel("actuation frequency (Hz)")
+    bx.set_ylabel("hub step of a tumble (m)")
+    bx.legend(loc="lower left", fontsize=8)
+    cx = bx.twinx()
+    rs = sorted((r for r in rows if r["pneumatic"] is True), key=lambda r: r["f_hz"])
+    cx.plot([r["f_hz"] for r in rs], [r.get("peak_pressure_bar") for r in rs], "g^--", ms=4)
+    cx.set_ylabel("peak muscle pressure reached (bar), green", color="g")
+    bx.set_title("What the plant changes: step and pressure reached")
+    save(fig, path)
 
 
 EXPERIMENT = Experiment(
