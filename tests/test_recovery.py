@@ -10,7 +10,13 @@ from test_runner import GOAL, LAT, START, BfsPlanner, make_runner
 from executor.motion.config import GaitConfig
 from executor.run.log import RunLog, read_run_log
 from executor.run.observe import Observation
-from executor.run.recovery import MAX_STROKE_SCALE, escape_plan, landing_stroke
+from executor.run.recovery import (
+    MAX_STROKE_SCALE,
+    SideLever,
+    escape_plan,
+    landing_stroke,
+    with_landing,
+)
 from lattice_planner.errors import StartBlocked
 from lattice_planner.lattice import Lattice, State, tumble
 from lattice_planner.plan import Goal
@@ -183,3 +189,43 @@ def test_escapes_are_bounded(tmp_path):
     result = make_runner(fake, planner=FirstThenBlocked(LAT)).run(START, GOAL, run_id="blocked")
     assert result.outcome == "failed" and result.reason == "no_plan:start_blocked"
     assert math.isfinite(result.energy_j)
+
+
+SIDE = SideLever(gain=1.9, band=0.15, max_hz=0.9)
+
+
+def _side(fraction, *, side=SIDE, frequency_hz=None):
+    return landing_stroke(
+        gait=GAIT,
+        obs=_obs_at(_along(0, fraction)),
+        start=START,
+        edge=0,
+        lattice=LAT,
+        gain=3.8,
+        band=0.15,
+        side=side,
+        frequency_hz=frequency_hz,
+    )
+
+
+def test_the_side_bend_takes_what_the_stroke_leaves():
+    on_cell = _side(0.0)
+    assert on_cell.side_scale == pytest.approx(1.0)
+    small = _side(-0.02)  # 2 % behind: the stroke (2 x 3.8 = 7.6 % < 15 %) corrects it alone
+    assert small.stroke_scale > S0 and small.side_scale == pytest.approx(1.0)
+    behind = _side(-0.1)  # 10 %: the stroke saturates, the side bend takes the rest
+    assert behind.stroke_scale == pytest.approx(S0 * 1.15)
+    left = 0.1 - 0.15 / 3.8
+    assert behind.side_scale == pytest.approx(1.0 - 1.9 * left)
+    assert _side(-0.5).side_scale == pytest.approx(0.85)  # clipped to the band
+    assert _side(0.5).side_scale == pytest.approx(1.15)  # ahead: more side bend
+    g = with_landing(GAIT, behind)
+    assert g.tumble.side_phi_rad == pytest.approx(GAIT.tumble.side_phi_rad * behind.side_scale)
+    assert g.tumble.stroke_scale == pytest.approx(behind.stroke_scale)
+
+
+def test_the_side_lever_is_off_above_its_frequency_and_when_its_gain_is_zero():
+    assert _side(-0.5, frequency_hz=1.0).side_scale == pytest.approx(1.0)
+    assert _side(-0.5, frequency_hz=0.9).side_scale == pytest.approx(0.85)
+    assert _side(-0.5, side=SideLever()).side_scale == pytest.approx(1.0)
+    assert _side(-0.5, side=None).side_scale == pytest.approx(1.0)

@@ -3,6 +3,7 @@ planned cell with the planned up limb, as executor.run.observe classifies the en
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from executor.motion.config import load_gait
@@ -10,6 +11,7 @@ from executor.motion.segments import build_segment
 from executor.robot.file import load_robot
 from executor.run.config import load_executor_config
 from executor.run.observe import observe_state
+from executor.run.recovery import LandingCorrection, with_landing
 from executor.wire import protocol as P
 from executor.world.bridge import planner_config
 from lattice_planner.lattice import STANDARD_LIMBS, State, Tumble, tumble
@@ -23,7 +25,7 @@ GAIT = load_gait()
 LATTICE = planner_config().lattice
 
 
-def play(start: State, move, *, frequency_hz=None) -> tuple[list, BulletWorld]:
+def play(start: State, move, *, frequency_hz=None, gait=GAIT) -> tuple[list, BulletWorld]:
     w = BulletWorld(robot=ROBOT, sim=SIM)
     w.spawn(limbs=start.limbs, tips_xy=LATTICE.vertices(start.cell))
     out: list = []
@@ -37,7 +39,7 @@ def play(start: State, move, *, frequency_hz=None) -> tuple[list, BulletWorld]:
         move=move,
         lattice=LATTICE,
         robot=ROBOT,
-        gait=GAIT,
+        gait=gait,
         frequency_hz=frequency_hz,
     )
     svc.handle("segment", P.encode(seg))
@@ -64,3 +66,25 @@ def test_single_tumble_lands_in_the_planned_cell_with_the_planned_up_limb(edge):
         assert done.state.tracking_err_rad < 0.3
     finally:
         w.close()
+
+
+def test_less_side_bend_lands_farther_the_landing_controls_second_lever():
+    """The side-bend lever of landing control (executor.run.recovery): at 0.85 of Table II's
+    side bend (its band's end) the tumble still lands in the planned cell, and farther."""
+    start = State(0, 0, 0, STANDARD_LIMBS)
+    planned = tumble(start, 0)
+    steps = []
+    for side in (1.0, 0.85):
+        corr = LandingCorrection(stroke_scale=1.0, needed_m=0.0, step_m=0.0, side_scale=side)
+        events, w = play(start, Tumble(0), gait=with_landing(GAIT, corr))
+        try:
+            done = events[-1].state
+            obs = observe_state(done, lattice=LATTICE, config=load_executor_config())
+            assert obs.ok and obs.state == planned, obs.reason
+            tips = np.asarray(done.tips_m, dtype=float).reshape(4, 3)
+            c0 = np.mean(LATTICE.vertices(start.cell), axis=0)
+            c1 = tips[list(planned.limbs[:3]), :2].mean(axis=0)
+            steps.append(float(np.linalg.norm(c1 - c0)))
+        finally:
+            w.close()
+    assert steps[1] > steps[0] + 0.01, steps  # measured 0.236 against 0.219 m

@@ -44,6 +44,12 @@ class ExecutorConfig:
     #: 1 / the step's sensitivity to the stroke, 0.26 in the sim at 0.75 Hz) and band
     landing_gain: float = 3.8
     landing_band: float = 0.15
+    #: the side-bend lever: 1 / |the step's sensitivity to the side bend| (0.52 in the sim at
+    #: 0.75 Hz; 0 = off), its band, and the highest gait frequency it is used at (less side
+    #: bend stops tumbles: at 0.85 of it from 1.0 Hz, docs/simulation.md)
+    landing_side_gain: float = 0.0
+    landing_side_band: float = 0.15
+    landing_side_max_hz: float = 0.9
     #: tumbles out of a blocked cell the robot landed in, per run
     max_escapes: int = 3
 
@@ -68,6 +74,9 @@ class ExecutorConfig:
         check_range(f"{w}.backend_timeout_s", self.backend_timeout_s, 0.1, 1.0)
         check_range(f"{w}.landing_gain", self.landing_gain, 0.0, 10.0)
         check_range(f"{w}.landing_band", self.landing_band, 0.0, 0.5)
+        check_range(f"{w}.landing_side_gain", self.landing_side_gain, 0.0, 10.0)
+        check_range(f"{w}.landing_side_band", self.landing_side_band, 0.0, 0.3)
+        check_range(f"{w}.landing_side_max_hz", self.landing_side_max_hz, 0.0, 5.0)
         check_range(f"{w}.max_escapes", self.max_escapes, 0, 100)
 
 

@@ -13,7 +13,15 @@ cell it is about to tumble into, and scales the right/left stroke so that the st
 offset: 3.8 for the sim's measured 0.26 at 0.75 Hz (the physical limb model, Table II stroke;
 the old inflated-inertia model had 2.2 and gain 0.45). The band keeps the stroke inside what
 tumbled reliably (below 4/3), so with that sensitivity one tumble corrects at most about
-4 % of the step; the rest is absorbed by replanning from the observed cell.
+4 % of the step.
+
+The second lever is the side limbs' bend (Table II's 7 pi / 18 ceiling of right and left):
+less side bend lets the roll-edge tips slip back less, and the step moves about half as fast
+as the bend, the other way (sensitivity -0.52 at 0.75 Hz: 0.85 of the bend lands 0.236 m
+against 0.219 m; docs/simulation.md). What the stroke leaves of the relative error r is
+taken by the side bend, side = 1 - side_gain x r_left, clipped to 1 -+ side_band. Less bend
+sits next to a cliff where tumbles stop (0.7 of the bend at 0.75 Hz, 0.9 at 1.0 Hz), so the
+side lever is used only up to ``side_max_hz``; the rest is absorbed by replanning.
 
 Escape. A robot that lands in a cell that the free-space rule blocks (its triangle comes within
 the inflation radius of an obstacle) has no plan under the spec, yet it is physically there.
@@ -44,6 +52,18 @@ class LandingCorrection:
     stroke_scale: float
     needed_m: float
     step_m: float
+    #: factor on the side limbs' bend ceiling (1 = Table II)
+    side_scale: float = 1.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class SideLever:
+    """The side-bend lever of landing control: gain (1 / |sensitivity|), band, and the highest
+    gait frequency it is used at."""
+
+    gain: float = 0.0
+    band: float = 0.0
+    max_hz: float = 0.0
 
 
 def landing_stroke(
@@ -55,8 +75,11 @@ def landing_stroke(
     lattice: Lattice,
     gain: float,
     band: float,
+    side: SideLever | None = None,
+    frequency_hz: float | None = None,
 ) -> LandingCorrection | None:
-    """The stroke for tumbling from ``start`` over ``edge``, or None to keep the gait's own."""
+    """The stroke (and side bend) for tumbling from ``start`` over ``edge``, or None to keep the
+    gait's own. ``frequency_hz`` is the tumble's when it is not the gait's own."""
     if gain <= 0.0 or obs is None or not obs.ok or obs.centroid_xy_m is None:
         return None
     c0 = lattice.centroid(start.cell)
@@ -68,13 +91,38 @@ def landing_stroke(
     needed = (c1[0] - here[0]) * ux + (c1[1] - here[1]) * uy
     s0 = gait.tumble.stroke_scale
     scale = s0 * (1.0 + gain * (needed / step - 1.0))
-    scale = min(max(scale, s0 * (1.0 - band)), s0 * (1.0 + band), MAX_STROKE_SCALE)
-    return LandingCorrection(stroke_scale=max(scale, 0.0), needed_m=needed, step_m=step)
+    scale = max(min(max(scale, s0 * (1.0 - band)), s0 * (1.0 + band), MAX_STROKE_SCALE), 0.0)
+    # what the stroke corrects: its relative change x its sensitivity (1 / gain)
+    stroke_part = (scale / s0 - 1.0) / gain if s0 > 0.0 else 0.0
+    f_hz = gait.tumble.frequency_hz if frequency_hz is None else frequency_hz
+    side_scale = _side_scale(side, frequency_hz=f_hz, left=needed / step - 1.0 - stroke_part)
+    return LandingCorrection(
+        stroke_scale=scale, needed_m=needed, step_m=step, side_scale=side_scale
+    )
+
+
+def _side_scale(side: SideLever | None, *, frequency_hz: float, left: float) -> float:
+    """The side-bend factor that takes ``left``, what the stroke leaves of the relative step
+    error."""
+    if side is None or side.gain <= 0.0 or frequency_hz > side.max_hz:
+        return 1.0
+    return min(max(1.0 - side.gain * left, 1.0 - side.band), 1.0 + side.band)
 
 
 def with_stroke(gait: GaitConfig, stroke_scale: float) -> GaitConfig:
     return dataclasses.replace(
         gait, tumble=dataclasses.replace(gait.tumble, stroke_scale=stroke_scale)
+    )
+
+
+def with_landing(gait: GaitConfig, corr: LandingCorrection) -> GaitConfig:
+    """The gait with a landing correction's stroke and side bend."""
+    t = gait.tumble
+    return dataclasses.replace(
+        gait,
+        tumble=dataclasses.replace(
+            t, stroke_scale=corr.stroke_scale, side_phi_rad=t.side_phi_rad * corr.side_scale
+        ),
     )
 
 

@@ -25,7 +25,7 @@ from executor.run.figures import RunFigures
 from executor.run.log import NullLog, RunLog
 from executor.run.observe import Observation, observe_state
 from executor.run.ports import BackendPort, PlannerPort, SegmentOutcome
-from executor.run.recovery import escape_plan, landing_stroke, with_stroke
+from executor.run.recovery import SideLever, escape_plan, landing_stroke, with_landing
 from executor.wire import protocol
 from lattice_planner.costs import CRAWL, PIVOT, TUMBLE, CostRates, move_costs
 from lattice_planner.errors import BadInput, GoalBlocked, StartBlocked, TumbleError
@@ -412,6 +412,10 @@ class Runner:
             lattice=lattice,
             gain=ex.landing_gain,
             band=ex.landing_band,
+            side=SideLever(
+                gain=ex.landing_side_gain, band=ex.landing_side_band, max_hz=ex.landing_side_max_hz
+            ),
+            frequency_hz=self.config.frequency_hz,
         )
         if corr is None:
             return self.gait
@@ -420,8 +424,9 @@ class Runner:
             needed_m=corr.needed_m,
             step_m=corr.step_m,
             stroke_scale=corr.stroke_scale,
+            side_scale=corr.side_scale,
         )
-        return with_stroke(self.gait, corr.stroke_scale)
+        return with_landing(self.gait, corr)
 
     def _note_plan(self, run: _Run, plan: Plan) -> None:
         if run.lattice is not None and plan.map_revision != run.map_revision:
