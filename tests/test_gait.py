@@ -192,28 +192,49 @@ def test_pivot_circles_in_phase_same_sense():
     assert phi[0] == 0.0 and phi[-1] == 0.0
 
 
-def test_crawl_anchor_straight_lead_and_trail_opposite():
+def test_crawl_lead_and_trail_opposite_anchor_and_up_circle_the_mirror_kinds():
     g = CrawlGait()
     plus = crawl_samples(g, robot=R, turn_sign=1)
     minus = crawl_samples(g, robot=R, turn_sign=-1)
-    assert np.all(plus.bend[ANCHOR] == 0.0) and np.all(plus.bend[UP] == 0.0)
-    lead, _ = bend_vectors_to_angles(plus.bend[LEAD])
-    trail, _ = bend_vectors_to_angles(plus.bend[TRAIL])
-    assert (lead[-1] - lead[0]) / (2 * PI) == pytest.approx(
-        g.lead_sense * g.cycles_per_step, abs=0.01
-    )
-    assert (trail[-1] - trail[0]) / (2 * PI) == pytest.approx(
-        -g.lead_sense * g.cycles_per_step, abs=0.01
-    )
-    # the two kinds of crawl differ only by the trailing limb's phase: +-0.09 cycle
-    np.testing.assert_allclose(plus.bend[LEAD], minus.bend[LEAD])
-    t_plus, _ = bend_vectors_to_angles(plus.bend[TRAIL])
-    t_minus, _ = bend_vectors_to_angles(minus.bend[TRAIL])
-    shift = (t_plus - t_minus) / (2 * PI)
-    assert shift[len(shift) // 2] == pytest.approx(
-        2 * g.phase_sign_for_ccw * g.phase_shift_cycles, abs=1e-9
-    )
+    turns = {}
+    for kind, samples in ((1, plus), (-1, minus)):
+        for role in (UP, ANCHOR, LEAD, TRAIL):
+            theta, phi = bend_vectors_to_angles(samples.bend[role])
+            turns[kind, role] = (theta[-1] - theta[0]) / (2 * PI)
+            assert phi[0] == 0.0 and phi[-1] == 0.0
+    n = g.cycles_per_step
+    for kind in (1, -1):
+        assert turns[kind, LEAD] == pytest.approx(g.lead_sense * n, abs=0.01)
+        assert turns[kind, TRAIL] == pytest.approx(-g.lead_sense * n, abs=0.01)
+        # the anchor and the up limb circle in senses that flip with the kind (mirror images)
+        assert turns[kind, ANCHOR] == pytest.approx(g.anchor_sense_for_ccw * kind * n, abs=0.01)
+        assert turns[kind, UP] == pytest.approx(g.up_sense_for_ccw * kind * n, abs=0.01)
+    mid = len(plus.t_s) // 2
+    assert np.hypot(*plus.bend[UP][mid]) == pytest.approx(g.up_phi_rad)
 
+    def phase(samples, role):  # the circle's angle at mid-crawl, in cycles
+        return math.atan2(samples.bend[role][mid, 1], samples.bend[role][mid, 0]) / (2 * PI)
+
+    def same(a, b):
+        assert math.remainder(a - b, 1.0) == pytest.approx(0.0, abs=1e-9)
+
+    # the lead is the same in both kinds; the trail is shifted by -+ the phase shift
+    np.testing.assert_allclose(plus.bend[LEAD], minus.bend[LEAD])
+    d = g.phase_sign_for_ccw * g.phase_shift_cycles
+    same(phase(plus, TRAIL) - phase(minus, TRAIL), 2 * d)
+    # the -1 kind is the mirror image of the +1 kind in time shifted by the lead sense x d
+    # (mirror: theta -> -theta, lead and trail swap): the anchor and the up limb carry it
+    shift = g.lead_sense * d
+    for role in (ANCHOR, UP):
+        s_plus = g.anchor_sense_for_ccw if role == ANCHOR else g.up_sense_for_ccw
+        same(phase(minus, role), -phase(plus, role) - s_plus * shift)
+    same(phase(minus, LEAD), -phase(plus, TRAIL) + d)
+
+
+def test_a_crawl_without_its_anchor_and_up_circles_is_the_anchor_straight_crawl():
+    g = dataclasses.replace(CrawlGait(), anchor_sense_for_ccw=0, up_phi_rad=0.0)
+    s = crawl_samples(g, robot=R, turn_sign=1)
+    assert np.all(s.bend[ANCHOR] == 0.0) and np.all(s.bend[UP] == 0.0)
 
 def test_trim_is_a_short_pivot_in_the_right_sense():
     g = PivotGait()

@@ -159,6 +159,12 @@ def test_crawl_roles_in_all_six_directions(p):
         assert state.slot_of(lead) == (slot + 1) % 3 and state.slot_of(trail) == (slot + 2) % 3
         for limb in state.ground:
             assert a.gamma_rad[limb] == pytest.approx(ground_offset_rad(limb, state.up))
+        # the up role's x axis is the horizontal travel direction
+        frame = limb_mount_rotation(state.up)
+        g = a.gamma_rad[state.up]
+        x_limb = math.cos(g) * frame[:, 0] + math.sin(g) * frame[:, 1]
+        x_role = world_from_hub(state, LAT) @ x_limb
+        np.testing.assert_allclose(x_role, [d[0], d[1], 0.0], atol=1e-9)
         signs.append(a.turn_sign)
     assert sorted(signs) == [-1, -1, -1, 1, 1, 1]  # the two mirror kinds, three directions each
     with pytest.raises(BadInput):

@@ -96,7 +96,7 @@ def test_limb_commands_are_role_profiles_plus_gamma():
         np.testing.assert_allclose(theta[:, limb], th + a.gamma_rad[limb])
     assert seg.frequency_hz == pytest.approx(0.6) and seg.duration_s == pytest.approx(1 / 0.6)
     assert seg.settle_s == G.tumble.settle_s
-    assert timeout_for(seg, margin_s=1.0) == pytest.approx(1 / 0.6 + 0.5 + 1.0)
+    assert timeout_for(seg, margin_s=1.0) == pytest.approx(1 / 0.6 + G.tumble.settle_s + 1.0)
 
 
 def test_every_orientation_builds():

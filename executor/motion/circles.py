@@ -8,8 +8,10 @@ and ends straight. "Counter-clockwise in its own frame" = theta increasing (righ
 the limb axis, which points from the hub to the tip).
 
 Roles: pivot -> ``up`` and ``pivot`` (all three ground limbs); crawl -> ``up``, ``anchor``
-(straight, at the vertex 30 deg off the travel direction), ``lead`` (next counter-clockwise,
-seen from above) and ``trail``.
+(at the vertex 30 deg off the travel direction: straight, or circling in phase with the lead),
+``lead`` (next counter-clockwise, seen from above) and ``trail``. The crawl's up role frame has
+its x horizontal along the travel direction (executor.motion.remap), so its circle's phase is
+the same in every direction.
 """
 
 from __future__ import annotations
@@ -127,19 +129,36 @@ def crawl_samples(
     t = sample_times(duration, gait.rate_hz)
     phi = circle_phi(gait.rho_m, length_m=robot.limb_length_m)
     ramp = gait.ramp_cycles * period
-    lead = circle_bend_vectors(
-        t, period_s=period, duration_s=duration, ramp_s=ramp, phi_rad=phi, sense=gait.lead_sense
-    )
-    trail = circle_bend_vectors(
-        t,
-        period_s=period,
-        duration_s=duration,
-        ramp_s=ramp,
-        phi_rad=phi,
-        sense=-gait.lead_sense,
-        phase_cycles=turn_sign * gait.phase_sign_for_ccw * gait.phase_shift_cycles,
-    )
-    zero = np.zeros_like(lead)
+
+    def circle(phi_rad: float, sense: int, phase_cycles: float = 0.0) -> np.ndarray:
+        if phi_rad == 0.0 or sense == 0:
+            return np.zeros((len(t), 2))
+        return circle_bend_vectors(
+            t,
+            period_s=period,
+            duration_s=duration,
+            ramp_s=ramp,
+            phi_rad=phi_rad,
+            sense=sense,
+            phase_cycles=phase_cycles,
+        )
+
+    shift = gait.phase_sign_for_ccw * gait.phase_shift_cycles
+    # the kind with turn sign -1 is the mirror image of the +1 kind, its roles lead and trail
+    # swapped and its time shifted so that the lead keeps phase 0: the anchor's and the up
+    # limb's circles then carry that shift too (docs/gait.md section 5)
+    extra = 0.0 if turn_sign == 1 else gait.lead_sense * shift
+    anchor_sense = gait.anchor_sense_for_ccw * turn_sign
+    up_sense = gait.up_sense_for_ccw * turn_sign
     return GaitSamples(
-        "crawl", t, {UP: zero, ANCHOR: zero, LEAD: lead, TRAIL: trail}, period, gait.settle_s
+        "crawl",
+        t,
+        {
+            UP: circle(gait.up_phi_rad, up_sense, up_sense * (gait.up_phase_cycles + extra)),
+            ANCHOR: circle(phi, anchor_sense, anchor_sense * extra),
+            LEAD: circle(phi, gait.lead_sense),
+            TRAIL: circle(phi, -gait.lead_sense, turn_sign * shift),
+        },
+        period,
+        gait.settle_s,
     )

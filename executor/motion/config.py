@@ -41,7 +41,7 @@ class TumbleGait:
     """Table II profile: ceilings (standard frame) and the envelopes that shape them."""
 
     frequency_hz: float = 0.75
-    settle_s: float = 0.5
+    settle_s: float = 0.25
     rate_hz: float = 200.0
     head_phi_rad: float = 5.0 * math.pi / 12.0
     tail_phi_first_rad: float = math.pi / 3.0
@@ -122,22 +122,32 @@ class PivotGait:
 
 @dataclass(frozen=True, kw_only=True)
 class CrawlGait:
-    """Translate one lattice vector: an anchor limb straight, the other two circle in opposite
-    senses."""
+    """Translate one lattice vector: the lead and trailing limbs circle in opposite senses; the
+    anchor stays straight or circles too, and the up limb may circle for balance
+    (docs/gait.md section 5)."""
 
     frequency_hz: float = 0.75
     settle_s: float = 0.5
     rate_hz: float = 200.0
     rho_m: float = 0.10
-    cycles_per_step: float = 15.0
+    cycles_per_step: float = 6.0
     ramp_cycles: float = 0.25
     #: phase of the third (trailing) limb, in cycles, that turns the base direction by 30 deg
-    phase_shift_cycles: float = 0.15
+    phase_shift_cycles: float = 0.09
     #: sign of that shift for a travel direction 30 deg counter-clockwise of the anchor vertex
     phase_sign_for_ccw: int = -1
     #: circling sense of the limb next counter-clockwise of the anchor (the trailing limb runs
     #: the other way)
     lead_sense: int = 1
+    #: 0: the anchor stays straight; +-1: it circles too (same radius, in phase with the lead),
+    #: in the sense this x the turn sign (+1 when the travel lies 30 deg counter-clockwise of
+    #: the anchor's vertex; the two kinds of crawl are mirror images)
+    anchor_sense_for_ccw: int = -1
+    #: the up limb circles at this bend (0: straight), theta = 2 pi s (t / T + up_phase_cycles)
+    #: from the horizontal travel direction, s = up_sense_for_ccw x the turn sign
+    up_phi_rad: float = 1.0
+    up_phase_cycles: float = 0.25
+    up_sense_for_ccw: int = 1
 
     def __post_init__(self) -> None:
         w = "gait.crawl"
@@ -152,7 +162,13 @@ class CrawlGait:
             ramp_cycles=self.ramp_cycles,
         )
         check_range(f"{w}.phase_shift_cycles", self.phase_shift_cycles, 0.0, 0.5)
-        for name in ("phase_sign_for_ccw", "lead_sense"):
+        check_range(f"{w}.up_phi_rad", self.up_phi_rad, 0.0, 0.5 * math.pi)
+        check_range(f"{w}.up_phase_cycles", self.up_phase_cycles, -1.0, 1.0)
+        if self.anchor_sense_for_ccw not in (-1, 0, 1):
+            raise RobotConfigError(
+                f"{w}.anchor_sense_for_ccw must be -1, 0 or +1, got {self.anchor_sense_for_ccw}"
+            )
+        for name in ("phase_sign_for_ccw", "lead_sense", "up_sense_for_ccw"):
             if getattr(self, name) not in (1, -1):
                 raise RobotConfigError(f"{w}.{name} must be +1 or -1, got {getattr(self, name)}")
 

@@ -142,7 +142,8 @@ def pivot_assignment(state: State) -> LimbAssignment:
 
 def crawl_assignment(state: State, to: Cell, lattice: Lattice) -> LimbAssignment:
     """Crawl into ``to``: anchor = limb at the vertex 30 deg off the travel direction, lead = the
-    next limb counter-clockwise (seen from above), trail = the third."""
+    next limb counter-clockwise (seen from above), trail = the third; the up role's x is the
+    horizontal travel direction."""
     c = np.array(lattice.centroid(state.cell))
     d = np.array(lattice.centroid(to)) - c
     if np.linalg.norm(d) < 1e-12:
@@ -162,6 +163,8 @@ def crawl_assignment(state: State, to: Cell, lattice: Lattice) -> LimbAssignment
         limb = state.limbs[k]
         roles[limb] = role
         gamma[limb] = ground_offset_rad(limb, state.up)
+    travel_in_hub = world_from_hub(state, lattice).T @ np.array([d[0], d[1], 0.0])
+    gamma[state.up] = role_offset_rad(state.up, travel_in_hub)
     return LimbAssignment(tuple(roles), tuple(gamma), (float(d[0]), float(d[1])), turn_sign)  # type: ignore[arg-type]
 
 
