@@ -218,7 +218,7 @@ def test_the_side_bend_takes_what_the_stroke_leaves():
     left = 0.1 - 0.15 / 3.8
     assert behind.side_scale == pytest.approx(1.0 - 1.9 * left)
     assert _side(-0.5).side_scale == pytest.approx(0.85)  # clipped to the band
-    assert _side(0.5).side_scale == pytest.approx(1.15)  # ahead: more side bend
+    assert _side(0.5).side_scale == pytest.approx(1.0)  # ahead: never more than Table II's
     g = with_landing(GAIT, behind)
     assert g.tumble.side_phi_rad == pytest.approx(GAIT.tumble.side_phi_rad * behind.side_scale)
     assert g.tumble.stroke_scale == pytest.approx(behind.stroke_scale)

@@ -19,9 +19,12 @@ The second lever is the side limbs' bend (Table II's 7 pi / 18 ceiling of right 
 less side bend lets the roll-edge tips slip back less, and the step moves about half as fast
 as the bend, the other way (sensitivity -0.52 at 0.75 Hz: 0.85 of the bend lands 0.236 m
 against 0.219 m; docs/simulation.md). What the stroke leaves of the relative error r is
-taken by the side bend, side = 1 - side_gain x r_left, clipped to 1 -+ side_band. Less bend
-sits next to a cliff where tumbles stop (0.7 of the bend at 0.75 Hz, 0.9 at 1.0 Hz), so the
-side lever is used only up to ``side_max_hz``; the rest is absorbed by replanning.
+taken by the side bend, side = 1 - side_gain x r_left, clipped to [1 - side_band, 1]: it only
+ever lowers Table II's bend (a tumble that would land long is left to the stroke: in one of four
+demo runs a tumble with the stroke at 0.85 and the side bend at 1.15, from a footprint 8 deg off
+its yaw, fell). Less bend sits next to a cliff where tumbles stop (0.7 of the bend at 0.75 Hz,
+0.9 at 1.0 Hz), so the side lever is used only up to ``side_max_hz``; the rest is absorbed by
+replanning.
 
 Escape. A robot that lands in a cell that the free-space rule blocks (its triangle comes within
 the inflation radius of an obstacle) has no plan under the spec, yet it is physically there.
@@ -106,7 +109,7 @@ def _side_scale(side: SideLever | None, *, frequency_hz: float, left: float) -> 
     error."""
     if side is None or side.gain <= 0.0 or frequency_hz > side.max_hz:
         return 1.0
-    return min(max(1.0 - side.gain * left, 1.0 - side.band), 1.0 + side.band)
+    return min(max(1.0 - side.gain * left, 1.0 - side.band), 1.0)
 
 
 def with_stroke(gait: GaitConfig, stroke_scale: float) -> GaitConfig:
