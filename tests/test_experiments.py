@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -179,3 +180,46 @@ def test_the_window_edges_are_read_off_the_rows_as_the_issue_defines_them():
     assert e["core_met"] and e["upper_met"] and e["lower_met"]
     flat = edges([{"f_hz": f, "success_rate": 1.0} for f in rate])  # no edge at all
     assert flat["lower_edge_hz"] is None and not flat["lower_met"] and not flat["upper_met"]
+
+
+def test_a_killed_sweep_leaves_no_worker_behind(with_probe, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = (
+        "import sys; sys.path.insert(0, 'tests')\n"
+        "from executor.experiments import registry\n"
+        "registry.EXPERIMENTS['probe'] = 'support.experiment_probe:EXPERIMENT'\n"
+        "from executor.experiments.runner import run_trials\n"
+        "from support import experiment_probe as p\n"
+        "from dataclasses import replace\n"
+        "ts = [replace(t, params=(('steps', 10**9), ('fail_index', -1))) for t in p.plan()]\n"
+        "run_trials(p.EXPERIMENT, ts, workers=2)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code], cwd=Path(__file__).parents[1])
+    workers: list[int] = []
+    deadline = time.monotonic() + 30
+    while len(workers) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+        found = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True, text=True)
+        workers = [int(x) for x in found.stdout.split()]
+    assert len(workers) >= 2  # the pool's workers (and its resource tracker) are up
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+        time.sleep(0.2)
+    assert not [pid for pid in workers if _alive(pid)], "a worker outlived its sweep"
+
+
+def _alive(pid: int) -> bool:
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as fh:  # a zombie is gone but not yet reaped
+        return fh.read().split(") ", 1)[1][0] != "Z"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -103,13 +104,34 @@ def _in_processes(
     run_trial: Callable[[Trial], dict], trials: list[Trial], workers: int, progress: Progress
 ) -> dict[int, dict]:
     done: dict[int, dict] = {}
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(trials)), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(trials)),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=watch_parent,
+        initargs=(os.getpid(),),
+    )
+    try:
         futures = {pool.submit(guarded, run_trial, t): i for i, t in enumerate(trials)}
         for fut in as_completed(futures):
             done[futures[fut]] = _result_of(fut)
             progress.step(done[futures[fut]])
+    except BaseException:  # Ctrl-C: drop the queued trials, leave the running ones to die
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return done
+
+
+def watch_parent(parent_pid: int, *, period_s: float = 1.0) -> None:
+    """In a worker: exit as soon as the process that started it is gone (killed, or
+    interrupted mid-sweep), so no worker outlives its sweep."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
 
 
 def _result_of(fut: Any) -> dict:
