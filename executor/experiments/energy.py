@@ -185,7 +185,10 @@ def summarise(trials: list[Trial], results: list[dict]) -> list[dict]:
 
 
 def _row(cell: dict, rs: list[dict]) -> dict:
-    ok = [r for r in rs if not failed(r) and r.get("distance_m", 0) > 0.05]
+    """One cell: distance, time, speed and energy from the runs that made the course; where
+    none did, from the runs that moved (a fall ends them early: ``basis`` says which)."""
+    moved = [r for r in rs if not failed(r) and r.get("distance_m", 0) > 0.05]
+    ok = [r for r in moved if r.get("success")] or moved
     dist = mean([r["distance_m"] for r in ok])
     time_s = mean([r["time_s"] for r in ok])
     j_per_m = mean([r["energy_j"] / r["distance_m"] for r in ok])
@@ -198,6 +201,7 @@ def _row(cell: dict, rs: list[dict]) -> dict:
         **cell,
         "trials": len(rs),
         "success_rate": sum(bool(r.get("success")) for r in rs) / len(rs),
+        "basis": "made the course" if any(r.get("success") for r in ok) else "fell before it",
         "distance_m": dist,
         "time_s": time_s,
         "speed_cm_s": speed,
@@ -275,6 +279,7 @@ def report(rows: list[dict], out: Path) -> str:
         ("  paper (tumble / crawl)", "paper_time_2p5m_s", None, ".1f"),
         ("tumble runs reached", "success_rate", "tumble", ".2f"),
         ("crawls that made 2.5 m", "success_rate", "crawl", ".2f"),
+        ("tumble figures from runs that", "basis", "tumble", ""),
     ):
         cells = []
         for t, f in columns:
@@ -324,7 +329,7 @@ def _plot(rows: list[dict], path: Path) -> None:
         a.set_xticks(x, labels)
         a.set_title(title)
         a.set_ylabel(unit)
-        a.legend(fontsize=7, loc="upper left", framealpha=0.6)
+        a.legend(fontsize=7, loc="best", framealpha=0.6)
     save(fig, path, dpi=110)
 
 
