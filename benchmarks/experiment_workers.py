@@ -9,8 +9,10 @@ the shell's point of view (process start, worker start-up, the trials, the repor
   timed: an existing cluster is what ``--cluster`` is for), then ``--cluster ADDRESS``.
 
 The speedup is the 1-worker time over the 2-worker time (the issue's target: >= 1.7x on this
-2-core machine). The load average before and after each run is printed beside it: other jobs
-on the machine take cores from the 2-worker runs first.
+2-core machine). Beside it: the trials running at once on average (the trials' own wall times
+over the sweep's: 2 workers should give about 2), the share of the machine's CPU left idle
+during the run (/proc/stat) and the load average before and after: other jobs on the machine
+take cores from the 2-worker runs first.
 
     python benchmarks/experiment_workers.py [--experiment window] [--trials N]
 """
@@ -18,6 +20,7 @@ on the machine take cores from the 2-worker runs first.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -26,10 +29,27 @@ import time
 from pathlib import Path
 
 
-def timed(cmd: list[str]) -> float:
+def timed(cmd: list[str]) -> tuple[float, float]:
+    """The command's wall time and the share of the machine's CPU time that was idle meanwhile
+    (/proc/stat: near 0 means other jobs had the cores)."""
+    idle0, total0 = cpu_times()
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    idle1, total1 = cpu_times()
+    return wall, (idle1 - idle0) / max(1, total1 - total0)
+
+
+def cpu_times() -> tuple[int, int]:
+    with open("/proc/stat") as fh:
+        fields = [int(x) for x in fh.readline().split()[1:]]
+    return fields[3] + fields[4], sum(fields)
+
+
+def concurrency(out: str, name: str, wall: float) -> float:
+    """Trials running at once on average: the trials' own wall times over the sweep's."""
+    lines = Path(out, f"{name}.trials.jsonl").read_text().splitlines()
+    return sum(json.loads(x)["result"]["wall_s"] for x in lines) / wall
 
 
 def load() -> str:
@@ -49,8 +69,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for n in (1, 2):
             before = load()
-            wall = timed(base + ["--out", f"{tmp}/local{n}", "--workers", str(n)])
-            rows.append(("local processes", n, wall, before, load()))
+            out = f"{tmp}/local{n}"
+            wall, idle = timed(base + ["--out", out, "--workers", str(n)])
+            busy = concurrency(out, args.experiment, wall)
+            rows.append(("local processes", n, wall, busy, idle, before, load()))
         from distributed import LocalCluster
 
         for n in (1, 2):
@@ -62,18 +84,24 @@ def main() -> None:
                 dashboard_address=None,
             ) as cluster:
                 before = load()
-                wall = timed(
-                    base + ["--out", f"{tmp}/dask{n}", "--cluster", cluster.scheduler_address]
-                )
-                rows.append(("Dask LocalCluster", n, wall, before, load()))
+                out = f"{tmp}/dask{n}"
+                wall, idle = timed(base + ["--out", out, "--cluster", cluster.scheduler_address])
+                busy = concurrency(out, args.experiment, wall)
+                rows.append(("Dask LocalCluster", n, wall, busy, idle, before, load()))
     print(f"`tumble experiment {args.experiment} --quick`, {os.cpu_count()} cores")
-    print("| runner | workers | wall (s) | speedup vs 1 worker | target | load before | after |")
-    print("|---|---|---|---|---|---|---|")
-    one = {kind: wall for kind, n, wall, _, _ in rows if n == 1}
-    for kind, n, wall, before, after in rows:
+    print(
+        "| runner | workers | wall (s) | speedup vs 1 worker | target | trials at once | "
+        "machine CPU idle | load before | after |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    one = {r[0]: r[2] for r in rows if r[1] == 1}
+    for kind, n, wall, busy, idle, before, after in rows:
         speedup = one[kind] / wall
         target = ">= 1.7x: " + ("met" if speedup >= 1.7 else "missed") if n == 2 else ""
-        print(f"| {kind} | {n} | {wall:.1f} | {speedup:.2f}x | {target} | {before} | {after} |")
+        print(
+            f"| {kind} | {n} | {wall:.1f} | {speedup:.2f}x | {target} | {busy:.2f} | "
+            f"{100 * idle:.0f} % | {before} | {after} |"
+        )
 
 
 if __name__ == "__main__":
