@@ -7,9 +7,11 @@ to the start of the last, over that time (sim_trial.steady_crawl), beside the pa
 13.8 cm/s. Also the drift across the vector, the yaw per cycle and the eq. 9 energy per metre
 (the robot file's [pneumatic] plant; ``--limbs-follow command`` takes it out of the bend).
 The best setting in the paper's radius range is what [gait.crawl] and [costs] take.
+``--set`` replaces other [gait.crawl] keys, e.g. ``--set anchor_sense_for_ccw=0;up_phi_rad=0``
+for the first design (anchor and up limb straight).
 
     python benchmarks/sim_crawl.py [--rho 0.06,0.08,0.1] [--freqs 0.5,0.75,1.0] [--cycles 6]
-        [--vectors 1,0;0,1] [--limbs-follow reached|command]
+        [--vectors 1,0;0,1] [--limbs-follow reached|command] [--set K=V[;K=V]]
 """
 
 from __future__ import annotations
@@ -42,8 +44,10 @@ def main() -> None:
     ap.add_argument("--cycles", type=float, default=6.0)
     ap.add_argument("--vectors", default="1,0;0,1", help="lattice vectors (dm,dn;...)")
     ap.add_argument("--limbs-follow", choices=("reached", "command"), default=None)
+    ap.add_argument("--set", default="", metavar="K=V[;K=V]", help="other [gait.crawl] keys")
     args = ap.parse_args()
     robot, sim, gait = load_robot(), load_sim_config(), load_gait()
+    gait = replace(gait, crawl=replace(gait.crawl, **_crawl_keys(args.set)))
     pneumatic = load_pneumatic()
     if args.limbs_follow:
         pneumatic = replace(pneumatic, limbs_follow=args.limbs_follow)
@@ -52,7 +56,7 @@ def main() -> None:
     print(
         f"{args.cycles:g} cycles from the standard pose; [pneumatic] limbs_follow = "
         f"{pneumatic.limbs_follow}; load average {os.getloadavg()[0]:.2f}; paper "
-        f"{PAPER_CRAWL_CM_S} cm/s"
+        f"{PAPER_CRAWL_CM_S} cm/s; {args.set or '[gait.crawl] as in the robot file'}"
     )
     print("| rho m | f Hz | vector | cm/s along | cm/s across | m/cycle | yaw deg/cycle | J/m |")
     print("|---|---|---|---|---|---|---|---|")
@@ -82,6 +86,15 @@ def main() -> None:
                     f"{c.yaw_deg_per_cycle:+.1f} | {c.energy_j_per_m:.0f} |",
                     flush=True,
                 )
+
+
+def _crawl_keys(spec: str) -> dict[str, float | int]:
+    """``K=V;K=V`` as [gait.crawl] keys (integers stay integers: the senses)."""
+    out: dict[str, float | int] = {}
+    for item in filter(None, (i.strip() for i in spec.split(";"))):
+        key, value = (p.strip() for p in item.split("="))
+        out[key] = int(value) if value.lstrip("+-").isdigit() else float(value)
+    return out
 
 
 if __name__ == "__main__":
