@@ -45,8 +45,8 @@ class ExecutorConfig:
     landing_gain: float = 3.8
     landing_band: float = 0.15
     #: the side-bend lever: 1 / |the step's sensitivity to the side bend| (0.52 in the sim at
-    #: 0.75 Hz; 0 = off), its band, and the highest gait frequency it is used at (less side
-    #: bend stops tumbles: at 0.85 of it from 1.0 Hz, docs/simulation.md)
+    #: 0.75 Hz, gain 1.9; 0 = off, the robot file's), its band, and the highest gait frequency
+    #: it is used at (less side bend stops tumbles: at 0.9 of it at 1.0 Hz, docs/simulation.md)
     landing_side_gain: float = 0.0
     landing_side_band: float = 0.15
     landing_side_max_hz: float = 0.9
