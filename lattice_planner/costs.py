@@ -33,9 +33,20 @@ CRAWL = 2
 DEFAULT_INFLATION_M = 0.02
 
 
+#: the slope at which the slope factors below are measured (the steepest a world YAML allows)
+SLOPE_REF_RAD = math.radians(30.0)
+
+
 @dataclass(frozen=True)
 class CostRates:
-    """Per-metre energies (by terrain class) and mean speeds of the seed paper."""
+    """Per-metre energies (by terrain class), mean speeds and the slope model.
+
+    Flat and natural: the seed paper's Table III and speeds (the spec's defaults). Cluttered,
+    slopes and the slope limits: measured in the sim (docs/terrain.md, benchmarks/sim_terrain.py).
+    A move on a grade alpha (+ uphill) costs its terrain's cost x (1 + k sin|alpha| / sin 30 deg),
+    k the ``*_k`` of its kind and direction (the extra share at 30 degrees; >= 0, so no slope
+    makes a move cheaper than on the level and the planner's heuristic stays a lower bound).
+    """
 
     tumble_energy_flat_j_per_m: float = 680.0
     tumble_energy_natural_j_per_m: float = 728.0
@@ -43,16 +54,37 @@ class CostRates:
     crawl_energy_natural_j_per_m: float = 2284.0
     tumble_speed_m_per_s: float = 0.125
     crawl_speed_m_per_s: float = 0.138
-    #: cluttered ground (a sheet over bumps): the natural-like figures until the sim's are in
+    #: cluttered ground (a sheet over bumps): the flat figures x the sim's cluttered / flat ratios
     tumble_energy_cluttered_j_per_m: float = 728.0
     crawl_energy_cluttered_j_per_m: float = 2284.0
+    cluttered_time_factor: float = 1.0
+    #: slope factors (extra share of a move's cost at 30 degrees; the sim's 30-degree runs)
+    tumble_up_energy_k: float = 0.0
+    tumble_up_time_k: float = 0.0
+    tumble_down_energy_k: float = 0.0
+    tumble_down_time_k: float = 0.0
+    crawl_slope_energy_k: float = 0.0
+    crawl_slope_time_k: float = 0.0
+    pivot_slope_energy_k: float = 0.0
+    pivot_slope_time_k: float = 0.0
+    #: the steepest ground each move kind is planned on (degrees; the sim's trials)
+    tumble_up_max_deg: float = 30.0
+    tumble_down_max_deg: float = 30.0
+    crawl_max_deg: float = 30.0
+    pivot_max_deg: float = 30.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"costs.{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value <= 0:
+            if f.name.endswith("_k"):
+                if not (math.isfinite(value) and 0 <= value <= 100):
+                    raise ConfigError(f"costs.{f.name} must be in [0, 100], got {value!r}")
+            elif f.name.endswith("_max_deg"):
+                if not (math.isfinite(value) and 0 <= value <= 90):
+                    raise ConfigError(f"costs.{f.name} must be in [0, 90] degrees, got {value!r}")
+            elif not math.isfinite(value) or value <= 0:
                 raise ConfigError(f"costs.{f.name} must be a finite number > 0, got {value!r}")
 
     def tumble_energy_j_per_m(self, terrain: int) -> float:
@@ -69,13 +101,82 @@ class CostRates:
             self.crawl_energy_cluttered_j_per_m,
         )[terrain]
 
+    def time_factor(self, terrain: int) -> float:
+        return (1.0, 1.0, self.cluttered_time_factor)[terrain]
+
+    def slope_model(self, objective: str) -> SlopeModel:
+        """The slope factors of one objective and the limits (radians), by move kind."""
+        e = objective == "energy"
+        t = objective == "time"
+
+        def k(energy: float, time_: float) -> float:
+            return energy if e else time_ if t else 0.0
+
+        return SlopeModel(
+            k_up=(
+                k(self.tumble_up_energy_k, self.tumble_up_time_k),
+                k(self.pivot_slope_energy_k, self.pivot_slope_time_k),
+                k(self.crawl_slope_energy_k, self.crawl_slope_time_k),
+            ),
+            k_down=(
+                k(self.tumble_down_energy_k, self.tumble_down_time_k),
+                k(self.pivot_slope_energy_k, self.pivot_slope_time_k),
+                k(self.crawl_slope_energy_k, self.crawl_slope_time_k),
+            ),
+            max_up_rad=(
+                math.radians(self.tumble_up_max_deg),
+                math.radians(self.pivot_max_deg),
+                math.radians(self.crawl_max_deg),
+            ),
+            max_down_rad=(
+                math.radians(self.tumble_down_max_deg),
+                math.radians(self.pivot_max_deg),
+                math.radians(self.crawl_max_deg),
+            ),
+        )
+
+
+@dataclass(frozen=True)
+class SlopeModel:
+    """Per move kind (TUMBLE, PIVOT, CRAWL): slope factors up / down and the steepest ground.
+
+    A move's *grade* is the rise of the ground's height (mean of a cell's three vertex heights)
+    from its start cell to its end cell over the distance its centroid moves (a pivot: none,
+    its grade is the tilt of its cell, priced as uphill); its *steepness* is the largest of
+    |grade| and the tilts of the two cells (the slope of the plane through a cell's vertices).
+    A move is refused where its steepness exceeds the limit of its direction (up for grade >= 0).
+    """
+
+    k_up: tuple[float, float, float]
+    k_down: tuple[float, float, float]
+    max_up_rad: tuple[float, float, float]
+    max_down_rad: tuple[float, float, float]
+
+    def factor(self, kind: int | np.ndarray, grade_rad: np.ndarray | float) -> np.ndarray:
+        """1 + k sin|grade| / sin 30 deg, k of the grade's direction."""
+        kind = np.asarray(kind)
+        grade = np.asarray(grade_rad, dtype=float)
+        k = np.where(grade >= 0, np.asarray(self.k_up)[kind], np.asarray(self.k_down)[kind])
+        return 1.0 + k * np.sin(np.abs(grade)) / math.sin(SLOPE_REF_RAD)
+
+    def allowed(
+        self, kind: int | np.ndarray, grade_rad: np.ndarray | float, steep_rad: np.ndarray | float
+    ) -> np.ndarray:
+        kind = np.asarray(kind)
+        grade = np.asarray(grade_rad, dtype=float)
+        limit = np.where(
+            grade >= 0, np.asarray(self.max_up_rad)[kind], np.asarray(self.max_down_rad)[kind]
+        )
+        return np.asarray(steep_rad) <= limit + 1e-9
+
 
 @dataclass(frozen=True, eq=False)
 class MoveCosts:
     """Cost of each move kind (columns TUMBLE, PIVOT, CRAWL) per terrain class (rows)."""
 
     objective: str
-    table: np.ndarray  # float [n_terrain, 3]
+    table: np.ndarray  # float [n_terrain, 3]: on level ground
+    slope: SlopeModel | None = None  # None: the ground is costed as level
 
     def cost(self, kind: int, terrain: int) -> float:
         return float(self.table[terrain, kind])
@@ -96,16 +197,21 @@ def move_costs(rates: CostRates, *, side_m: float, objective: str) -> MoveCosts:
             e_c = rates.crawl_energy_j_per_m(terrain)
             rows.append((rates.tumble_energy_j_per_m(terrain) * step_m, e_c * arc_m, e_c * side_m))
         elif objective == "time":
+            f = rates.time_factor(terrain)
             rows.append(
                 (
-                    step_m / rates.tumble_speed_m_per_s,
-                    arc_m / rates.crawl_speed_m_per_s,
-                    side_m / rates.crawl_speed_m_per_s,
+                    f * step_m / rates.tumble_speed_m_per_s,
+                    f * arc_m / rates.crawl_speed_m_per_s,
+                    f * side_m / rates.crawl_speed_m_per_s,
                 )
             )
         else:
             rows.append((1.0, 1.0, 1.0))
-    return MoveCosts(objective=objective, table=np.asarray(rows, dtype=float))
+    return MoveCosts(
+        objective=objective,
+        table=np.asarray(rows, dtype=float),
+        slope=rates.slope_model(objective),
+    )
 
 
 @dataclass(frozen=True)
@@ -200,6 +306,26 @@ def load_config(path: str | Path) -> PlannerConfig:
     """Parse a robot/cost TOML file; any problem is a :class:`ConfigError` naming file and key."""
     path = Path(path)
     return parse_config(read_toml(path, what="robot/cost file"), source=str(path))
+
+
+def with_costs_file(config: PlannerConfig, path: str | Path) -> PlannerConfig:
+    """``config`` with the ``[costs]`` table of a TOML file on top (``tumble plan --costs``):
+    any number of the cost model (docs/terrain.md); the file holds that one table."""
+    path = Path(path)
+    doc = read_toml(path, what="cost model file")
+    extra = sorted(k for k in doc if k != "costs")
+    if extra or "costs" not in doc:
+        raise ConfigError(
+            f"{path}: a cost model file holds one [costs] table"
+            + (f", found {extra}" if extra else ", found none")
+        )
+    base = {f.name: getattr(config.rates, f.name) for f in fields(config.rates)}
+    if not isinstance(doc["costs"], dict):
+        raise ConfigError(f"{path}: costs must be a table")
+    rates = section_dataclass(
+        CostRates, {**base, **doc["costs"]}, where="costs", source=str(path)
+    )
+    return replace(config, rates=rates)
 
 
 def with_overrides(

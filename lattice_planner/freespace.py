@@ -21,6 +21,7 @@ from scipy import ndimage
 
 from lattice_planner.errors import BadInput
 from lattice_planner.grid import FREE, OCCUPIED, OccupancyGrid
+from lattice_planner.ground import CellGround, cell_ground
 from lattice_planner.lattice import (
     SQRT3,
     Cell,
@@ -33,6 +34,7 @@ from lattice_planner.lattice import (
     crawl_sweep,
     tumble_neighbour,
 )
+from lattice_planner.maps.ground import height_map
 
 TOLERANCE_M = 1e-9  # the spec's "distance <= r + 1e-9 counts as touching"
 _PAIR_CHUNK = 1 << 21  # cell-pixel pairs tested per numpy pass (bounds memory)
@@ -55,6 +57,9 @@ class FreeSpace:
     #                        set where that pixel is free, the only cells that can be free)
     map_bounds_m: tuple[float, float, float, float]
     seconds: float = 0.0
+    #: height, tilt and roughness of every cell of the box (lattice_planner.ground); None: the
+    #: map's floor is flat everywhere
+    ground: CellGround | None = None
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -423,7 +428,14 @@ def compute_free_space(
     obstacles = _Obstacles.of(grid, unknown_free=unknown_free)
     box = _CellBox.covering(grid, lattice)
     free, pivot_ok, terrain = _box_cells(obstacles, box, lattice, r)
+    heights = height_map(grid)
+    ground = (
+        None
+        if heights is None
+        else cell_ground(heights, lattice, m0=box.m0, n0=box.n0, shape=free.shape)
+    )
     return FreeSpace(
+        ground=ground,
         lattice=lattice,
         inflation_m=r,
         unknown_free=bool(unknown_free),

@@ -56,6 +56,30 @@ class SearchStats:
 
 
 @dataclass(frozen=True)
+class MoveTerrain:
+    """The ground of one move of a plan: its terrain class (of the cell it ends in), grade
+    (+ uphill) and steepness (lattice_planner.costs.SlopeModel), the roughness of the cell it
+    ends in, and the move's energy and time by the cost model."""
+
+    terrain: str
+    grade_deg: float
+    steepness_deg: float
+    roughness_m: float
+    energy_j: float
+    time_s: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "terrain": self.terrain,
+            "grade_deg": round(self.grade_deg, 3),
+            "steepness_deg": round(self.steepness_deg, 3),
+            "roughness_m": round(self.roughness_m, 5),
+            "energy_j": self.energy_j,
+            "time_s": self.time_s,
+        }
+
+
+@dataclass(frozen=True)
 class Plan:
     """``states[0]`` is the start; ``moves[i]`` takes ``states[i]`` to ``states[i+1]``."""
 
@@ -67,10 +91,14 @@ class Plan:
     time_s: float
     stats: SearchStats = field(default_factory=SearchStats)
     map_revision: int = 0  # the revision of the map the plan was made on (Planner.edit)
+    #: the ground of each move (empty: not known, e.g. a plan read from a document)
+    ground: tuple[MoveTerrain, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.states) != len(self.moves) + 1:
             raise BadInput("a plan has one more state than moves")
+        if self.ground and len(self.ground) != len(self.moves):
+            raise BadInput("a plan's ground names each move once")
         if self.objective not in OBJECTIVES:
             raise BadInput(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
 
@@ -95,7 +123,10 @@ class Plan:
                 }
                 for s in self.states
             ],
-            "moves": [m.to_json() for m in self.moves],
+            "moves": [
+                {**m.to_json(), **(self.ground[i].to_json() if self.ground else {})}
+                for i, m in enumerate(self.moves)
+            ],
             "cost": {"energy_j": self.energy_j, "time_s": self.time_s, "moves": len(self.moves)},
             "stats": self.stats.to_json(),
             "map_revision": self.map_revision,

@@ -191,7 +191,9 @@ def open_grid() -> OccupancyGrid:
     )
 
 
-def memory_service(runs_dir: Path, backend: AliveFake, *, start: State = START, **kw) -> tuple:
+def memory_service(
+    runs_dir: Path, backend: AliveFake, *, start: State = START, executor=None, **kw
+) -> tuple:
     link = MemoryLink()
     service = Service(
         link=link,  # type: ignore[arg-type]
@@ -200,7 +202,7 @@ def memory_service(runs_dir: Path, backend: AliveFake, *, start: State = START, 
         backend=backend,
         robot=RobotModel(),
         gait=GaitConfig(),
-        executor=ExecutorConfig(execute_margin_s=0.1, execute_grace_s=0.3),
+        executor=executor or ExecutorConfig(execute_margin_s=0.1, execute_grace_s=0.3),
         start=start,
         runs_dir=runs_dir,
         **kw,
@@ -222,15 +224,38 @@ def send_goal(link: MemoryLink, service: Service, xy, *, wait: bool = True):
     return reply.answer
 
 
-def test_p3_a_fallen_robots_refusal_says_what_to_do(tmp_path):
-    fallen = P.RobotState(
-        backend="sim",
-        t_s=1.0,
-        tips_m=[[0.0, 0.0, 0.0], [0.4, 0.0, 0.0], [0.2, 0.3, 0.1], [0.2, 0.1, 0.3]],
-        contacts=[True, True, False, False],
-    )
-    backend = AliveFake(lattice=LAT, start=START, report=fallen)
+FALLEN = P.RobotState(
+    backend="sim",
+    t_s=1.0,
+    tips_m=[[0.0, 0.0, 0.0], [0.4, 0.0, 0.0], [0.2, 0.3, 0.1], [0.2, 0.1, 0.3]],
+    contacts=[True, True, False, False],
+)
+
+
+class FallenUntilRighted(AliveFake):
+    """Reports a fallen robot until it plays a righting manoeuvre (then stands in its cell)."""
+
+    def execute(self, segment, *, timeout_s, cancel):
+        out = super().execute(segment, timeout_s=timeout_s, cancel=cancel)
+        if segment.move.get("type") == "righting":
+            self.report = None
+        return out
+
+
+def test_p3_a_fallen_robot_is_righted_by_the_next_goal(tmp_path):
+    backend = FallenUntilRighted(lattice=LAT, start=START, report=FALLEN)
     service, link = memory_service(tmp_path, backend)
+    reply = send_goal(link, service, (0.9, 0.3))
+    assert reply.ok
+    result = service.results[-1]
+    assert result.outcome == "reached", result
+    assert backend.segments[0].move == {"type": "righting", "manoeuvre": "relax"}
+
+
+def test_p3_a_fallen_robots_refusal_says_what_to_do_when_righting_is_off(tmp_path):
+    backend = AliveFake(lattice=LAT, start=START, report=FALLEN)
+    off = ExecutorConfig(execute_margin_s=0.1, execute_grace_s=0.3, max_rightings=0)
+    service, link = memory_service(tmp_path, backend, executor=off)
     reply = send_goal(link, service, (0.9, 0.3))
     assert not reply.ok and reply.error.code == "fallen"
     text = reply.error.message

@@ -7,6 +7,7 @@ import math
 import threading
 import time
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ import pytest
 from executor.motion.config import GaitConfig
 from executor.robot.model import RobotModel
 from executor.run.config import ExecutorConfig
-from executor.run.log import RunLog, read_run_log
+from executor.run.log import NullLog, RunLog, read_run_log
 from executor.run.ports import SegmentOutcome
 from executor.run.runner import RunConfig, Runner, default_move_energy_j
 from executor.wire import protocol
@@ -365,12 +366,14 @@ def test_unverified_landings_assume_the_planned_state():
 
 
 class FallingBackend:
-    """Lands the first move with only two tips on the ground."""
+    """Lands every move with only two tips on the ground."""
 
     def __init__(self) -> None:
         self.stops: list[str] = []
+        self.segments: list = []
 
     def execute(self, segment, *, timeout_s, cancel):
+        self.segments.append(segment)
         tips = rest_tips(State.from_tuple(segment.end_state), LAT)
         state = protocol.RobotState(
             backend="test", t_s=0.0, tips_m=tips.tolist(), contacts=[True, True, False, False]
@@ -384,11 +387,43 @@ class FallingBackend:
         return None
 
 
-def test_a_fallen_robot_ends_the_run():
+def test_a_robot_that_stays_fallen_ends_the_run_after_its_rightings():
+    """Found fallen after a move, the robot gets max_rightings manoeuvres (relax, then curls);
+    one that stays fallen ends the run; with none allowed it ends at once."""
     backend = FallingBackend()
     result = make_runner(backend).run(START, GOAL, run_id="fall")
     assert result.outcome == "failed" and result.reason == "fallen" and "2 tips" in result.message
-    assert result.energy_j == 42.0 and backend.stops == ["fallen"]
+    assert "after 3 righting manoeuvres" in result.message
+    assert result.energy_j == 4 * 42.0 and backend.stops == ["fallen"]
+    assert [s.move.get("manoeuvre") for s in backend.segments[1:]] == ["relax", "curl", "curl"]
+    backend = FallingBackend()
+    none = replace(FAST, max_rightings=0)
+    result = make_runner(backend, executor=none).run(START, GOAL, run_id="fall")
+    assert result.outcome == "failed" and result.reason == "fallen" and result.energy_j == 42.0
+
+
+class RightedBackend(FallingBackend):
+    """Reports a fall after the first tumble; a righting manoeuvre stands it up again."""
+
+    def execute(self, segment, *, timeout_s, cancel):
+        self.segments.append(segment)
+        righting = segment.move.get("type") == "righting"
+        end = State.from_tuple(segment.end_state)
+        tips = rest_tips(end, LAT)
+        fallen = not righting and len(self.segments) == 1
+        contacts = [True, True, False, False] if fallen else [i != end.up for i in range(4)]
+        state = protocol.RobotState(
+            backend="test", t_s=0.0, tips_m=tips.tolist(), contacts=contacts
+        )
+        return SegmentOutcome("done", state=state, energy_j=1.0, energy_measured=True)
+
+
+def test_a_fallen_robot_is_righted_and_the_run_goes_on():
+    backend = RightedBackend()
+    log = NullLog(keep=1000)
+    result = make_runner(backend, log=log).run(START, GOAL, run_id="up")
+    assert result.outcome == "reached"
+    assert [e["manoeuvre"] for e in log.events if e["event"] == "righting"] == ["relax"]
 
 
 def test_measured_energy_replaces_the_cost_model():

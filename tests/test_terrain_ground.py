@@ -1,4 +1,4 @@
-"""Ground that is not flat: world-YAML relief, its heights, the WorldSpec and the sim's heightfield."""
+"""Ground that is not flat: world-YAML relief, its heights, the WorldSpec, the heightfield."""
 
 from __future__ import annotations
 

@@ -46,6 +46,10 @@ class ExecutorConfig:
     landing_band: float = 0.15
     #: tumbles out of a blocked cell the robot landed in, per run
     max_escapes: int = 3
+    #: righting manoeuvres (executor.motion.righting) tried on a fallen robot before the run
+    #: fails with ``fallen``, each time it is found fallen (0: a fallen robot fails the run and
+    #: tumble serve refuses goals until it is stood up)
+    max_rightings: int = 3
 
     def __post_init__(self) -> None:
         w = "executor"
@@ -69,6 +73,7 @@ class ExecutorConfig:
         check_range(f"{w}.landing_gain", self.landing_gain, 0.0, 10.0)
         check_range(f"{w}.landing_band", self.landing_band, 0.0, 0.5)
         check_range(f"{w}.max_escapes", self.max_escapes, 0, 100)
+        check_range(f"{w}.max_rightings", self.max_rightings, 0, 10)
 
 
 def load_executor_config(path: str | Path | None = None) -> ExecutorConfig:

@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 from executor.motion.config import GaitConfig
 from executor.motion.gait import check_frequency
+from executor.motion.righting import manoeuvre_for, righting_segment
 from executor.motion.segments import build_segment, build_trim_segment, timeout_for
 from executor.robot.model import RobotModel
 from executor.run.config import ExecutorConfig
@@ -185,6 +186,7 @@ class _Run:
     last_obs: Observation | None = None
     escapes: int = 0
     map_revision: int = 0  # of the current plan
+    rightings: int = 0
 
 
 class Runner:
@@ -232,7 +234,7 @@ class Runner:
             moves=list(self.config.moves),
         )
         try:
-            result = self._loop(run)
+            result = self._right_at_start(run) or self._loop(run)
         except BaseException as exc:
             self._stop_backend(f"executor error: {exc}")
             self.log.event("error", error=f"{type(exc).__name__}: {exc}")
@@ -339,13 +341,14 @@ class Runner:
             robot_id=self.config.robot_id,
         )
         energy = planned_move_energy_j(plan, 0 if closed_loop else step)
+        rightings = run.rightings
         obs, failed = self._do_segment(
             run, seg, planned_end=apply(seg_start, move), energy_j=energy
         )
         if failed is not None:
             return failed
-        if obs is not None and closed_loop:
-            return self._guard_yaw(run, obs, lattice)
+        if obs is not None and closed_loop:  # after a fall, any yaw is trimmed, none stops
+            return self._guard_yaw(run, obs, lattice, stop=run.rightings == rightings)
         return None
 
     def _pick_move(self, run: _Run, plan: Plan, step: int) -> tuple[State, Move] | RunResult:
@@ -479,8 +482,10 @@ class Runner:
         )
         obs = self._observe(run.lattice, seg, outcome, planned_end)
         if obs.status in ("fallen", "mirrored"):
-            self._stop_backend("fallen")
-            return obs, self._end(run, "failed", "fallen", obs.reason)
+            righted = self._right(run, obs)
+            if isinstance(righted, RunResult):
+                return obs, righted
+            obs = righted
         if obs.status == "off_lattice" and self.config.closed_loop:
             self._stop_backend("off_lattice")
             return obs, self._end(run, "failed", "off_lattice", obs.reason)
@@ -488,6 +493,67 @@ class Runner:
         run.last_obs = obs if obs.status == "ok" else None
         self._status(run, phase, obs)
         return (obs if obs.status == "ok" else None), None
+
+    # ------------------------------------------------------------------ righting
+
+    def _right_at_start(self, run: _Run) -> RunResult | None:
+        """A robot observed fallen before the run is righted first (None: it stands, or it was
+        righted and the run goes on from its observed state)."""
+        report = self.backend.latest_state()
+        if report is None or not report.pose_observed or report.tips_m is None:
+            return None
+        lattice = getattr(self.planner, "lattice", None) or Lattice()
+        obs = observe_state(report, lattice=lattice, config=self.config.executor)
+        if obs.status not in ("fallen", "mirrored"):
+            return None
+        run.lattice = lattice
+        righted = self._right(run, obs)
+        run.lattice = None  # the first plan sets the lattice, the budget and the counts
+        return righted if isinstance(righted, RunResult) else None
+
+    def _right(self, run: _Run, obs: Observation) -> Observation | RunResult:
+        """Righting manoeuvres (executor.motion.righting) until the robot stands on three tips:
+        its observation then (the run's state is its snapped state), or the failed result."""
+        assert run.lattice is not None
+        limit = self.config.executor.max_rightings
+        for attempt in range(limit):
+            if run.cancel.is_set():
+                return self._cancelled(run)
+            manoeuvre = manoeuvre_for(attempt)
+            self.log.event("righting", attempt=attempt + 1, manoeuvre=manoeuvre, reason=obs.reason)
+            seg = righting_segment(
+                run_id=run.run_id,
+                index=run.moves_done,
+                guess=run.state,
+                manoeuvre=manoeuvre,
+                lattice=run.lattice,
+                robot=self.robot,
+                robot_id=self.config.robot_id,
+            )
+            outcome = self._send(run, seg)
+            failed = self._outcome_failure(run, outcome)
+            if failed is not None:
+                return failed
+            run.moves_done += 1
+            run.rightings += 1
+            run.figures.add_move(
+                report=outcome.state,
+                measured_j=outcome.energy_j if outcome.energy_measured else None,
+                model_j=0.0,
+            )
+            obs = self._observe(run.lattice, seg, outcome, run.state)
+            if obs.status not in ("fallen", "mirrored"):
+                if obs.state is not None:
+                    run.state = obs.state
+                run.last_obs = None
+                return obs
+        self._stop_backend("fallen")
+        return self._end(
+            run,
+            "failed",
+            "fallen",
+            f"{obs.reason}" + (f" after {limit} righting manoeuvres" if limit else ""),
+        )
 
     def _send(self, run: _Run, seg: protocol.Segment) -> SegmentOutcome:
         """The segment to the backend and its outcome, both logged."""
@@ -525,12 +591,14 @@ class Runner:
         )
         return obs
 
-    def _guard_yaw(self, run: _Run, obs: Observation, lattice: Lattice) -> RunResult | None:
+    def _guard_yaw(
+        self, run: _Run, obs: Observation, lattice: Lattice, *, stop: bool = True
+    ) -> RunResult | None:
         ex = self.config.executor
         trims = 0
         while True:
             yaw = obs.yaw_error_rad
-            if abs(yaw) >= ex.yaw_stop_rad:
+            if abs(yaw) >= ex.yaw_stop_rad and (stop or trims >= ex.max_trims_per_move):
                 self._stop_backend("yaw_drift")
                 return self._end(
                     run,

@@ -13,7 +13,8 @@ going on), ``no_backend`` (:class:`NoBackend`: no sim/hw/minimal backend alive),
 ``backend_conflict`` (:class:`BackendConflict`: more than one alive), ``estop``
 (:class:`EStopEngaged`: the backend reports its e-stop engaged), ``fallen`` /
 ``off_lattice`` (:class:`RobotFallen` / :class:`RobotOffLattice`: the observed robot is
-not on the lattice), the planner's ``start_blocked``, ``goal_blocked``, ``off_map``,
+not on the lattice; a fallen one is refused only with ``[executor] max_rightings = 0``, else
+the goal's run rights it first), the planner's ``start_blocked``, ``goal_blocked``, ``off_map``,
 ``unreachable``, ``timeout`` (also :class:`PlannerBusy`, and :class:`DeadlinePassed`: the
 client's deadline passed while its query waited in line or was planned; such a goal is never
 started), and for cancel ``not_running`` (:class:`NotRunning`) / ``unknown_run``
@@ -228,7 +229,7 @@ class _Accepted:
     moves: tuple[str, ...]
     goal: Goal
     start: State
-    source: str  # "observed", "planned", "given" or "remembered"
+    source: str  # "observed", "planned", "given", "remembered" or "fallen" (righted first)
     role: str  # the backend's role (sim, hw, minimal)
     plan: Plan
 
@@ -358,7 +359,9 @@ class Service:
         """(state, source): observed from the backend's latest report, else the last planned
         state (source "planned", "given" for --start, "remembered" from an earlier serve).
 
-        Raises RobotFallen / RobotOffLattice for an observed robot that cannot move, and
+        A robot observed fallen gives the last planned state with source "fallen" (the run
+        rights it before it plans, executor.run.runner), or, with ``[executor] max_rightings``
+        0, raises RobotFallen. Raises RobotOffLattice for an observed robot that cannot move, and
         RobotStateUnknown for a blind one whose last move was not seen to end. ``role``: the
         backend's; what an earlier serve remembered is for the backend it was planned on."""
         report = self.backend.latest_state()
@@ -366,6 +369,9 @@ class Service:
             obs = observe_state(report, lattice=self.lattice, config=self.executor)
             if obs.ok and obs.state is not None:
                 return obs.state, "observed"
+            if obs.status in ("fallen", "mirrored") and self.executor.max_rightings > 0:
+                with self._lock:  # the run rights it first (executor.run.runner), then plans
+                    return self._state, "fallen"
             if obs.status in ("fallen", "mirrored"):
                 what = FALLEN_HELP.get(report.backend, "stand it on three tips on a lattice cell")
                 raise RobotFallen(

@@ -15,7 +15,13 @@ from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lattice_planner.costs import PlannerConfig, check_inflation, load_config, with_overrides
+from lattice_planner.costs import (
+    PlannerConfig,
+    check_inflation,
+    load_config,
+    with_costs_file,
+    with_overrides,
+)
 from lattice_planner.errors import BadInput, OffMap, TumbleError
 from lattice_planner.grid import OccupancyGrid
 from lattice_planner.lattice import STANDARD_LIMBS, State
@@ -48,6 +54,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_lattice()
     p.add_robot_file("--config", default_text="none: the spec's lattice and costs")
     p.add_argument(
+        "--costs",
+        default=None,
+        metavar="FILE",
+        help="a TOML file with a [costs] table: any number of the cost model (terrain classes, "
+        "slope factors, slope limits; docs/terrain.md), on top of the robot file's "
+        "(default: none)",
+    )
+    p.add_argument(
         "--out",
         default=None,
         metavar="FILE",
@@ -78,6 +92,8 @@ def planner_config_of(args: argparse.Namespace, *, command: str = "plan") -> Pla
     """The lattice, inflation and costs of --robot-file with the lattice flags on top (the flags
     of ``TumbleParser.add_lattice``), shared by ``tumble plan`` and ``tumble map info``."""
     config = load_config(args.robot_file) if args.robot_file else PlannerConfig()
+    if getattr(args, "costs", None):
+        config = with_costs_file(config, args.costs)
     inflation = (
         None if args.inflation is None else check_inflation(args.inflation, where="--inflation")
     )

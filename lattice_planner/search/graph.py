@@ -25,6 +25,7 @@ from lattice_planner.lattice import (
     CRAWL_VECTORS,
     ORIENTATION_INDEX,
     ORIENTATIONS,
+    SQRT3,
     Cell,
     Crawl,
     Move,
@@ -197,7 +198,10 @@ class CellGraph:
         codes = [c for kind in kinds for c in KIND_CODES[kind] if track_limbs or kind != "pivot"]
         codes.sort()
         sub = self.targets[rows][:, codes]  # a copy (fancy indexing)
-        if not track_limbs and "tumble" in kinds and "crawl" in kinds:
+        slope = None
+        if self.space.ground is not None and costs.slope is not None:
+            slope = self._slope_factors(sub, rows, codes, costs)  # refuses too steep moves
+        if not track_limbs and "tumble" in kinds and "crawl" in kinds and slope is None:
             col = [codes.index(c) for c in CRAWL_CODES]
             tumble_c = costs.table[:, TUMBLE]
             crawl_c = costs.table[:, CRAWL]
@@ -219,11 +223,43 @@ class CellGraph:
             weight = costs.table[self.terrain[target], kind]
         else:
             weight = costs.table[0, kind]
+        if slope is not None:
+            weight = weight * slope[mask]
         counts = mask.sum(axis=1)
         indptr = np.zeros(len(sub) + 1, dtype=np.int64)
         np.cumsum(counts, out=indptr[1:])
         trans_id = np.repeat(self.cells[rows, 2] * N_CODES, counts) + code
         return CellEdges(indptr=indptr, target=target, code=code, trans_id=trans_id, weight=weight)
+
+    def _slope_factors(
+        self, sub: np.ndarray, rows: slice, codes: list[int], costs: MoveCosts
+    ) -> np.ndarray:
+        """The slope factor of each move of ``sub`` [R, C] (target ids); moves steeper than
+        their kind's limit are set to -1 in ``sub``."""
+        assert costs.slope is not None
+        src = np.broadcast_to(self.cells[rows][:, None, :], sub.shape + (3,))
+        dst = self.cells[np.where(sub >= 0, sub, 0)]
+        kind = np.broadcast_to(np.asarray(KIND_OF_CODE, dtype=np.int64)[codes], sub.shape)
+        grade, steep = move_grades(self.space, kind, src, dst)
+        ok = costs.slope.allowed(kind, grade, steep)
+        sub[~ok] = -1
+        return costs.slope.factor(kind, grade)
+
+
+def move_grades(
+    space: FreeSpace, kind: np.ndarray, src: np.ndarray, dst: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(grade, steepness) in radians of moves of ``kind`` from cells ``src`` to ``dst``
+    (absolute (m, n, p) in the last axis): see lattice_planner.costs.SlopeModel."""
+    ground = space.ground
+    assert ground is not None
+    hs, ts, _ = ground.at(src[..., 0] - space.m0, src[..., 1] - space.n0, src[..., 2])
+    ht, tt, _ = ground.at(dst[..., 0] - space.m0, dst[..., 1] - space.n0, dst[..., 2])
+    side = space.lattice.side_m
+    run = np.where(kind == TUMBLE, side / SQRT3, side)
+    grade = np.where(kind == PIVOT, ts, np.arctan2(ht - hs, run))
+    steep = np.maximum(np.abs(grade), np.maximum(ts, tt))
+    return grade, steep
 
 
 def _absolute(idx: np.ndarray, space: FreeSpace) -> np.ndarray:

@@ -43,7 +43,7 @@ from lattice_planner.errors import (
     Unreachable,
 )
 from lattice_planner.freespace import FreeSpace, compute_free_space
-from lattice_planner.grid import OccupancyGrid
+from lattice_planner.grid import TERRAIN_CLASSES, OccupancyGrid
 from lattice_planner.lattice import (
     MOVE_KINDS,
     ORIENTATIONS,
@@ -54,7 +54,14 @@ from lattice_planner.lattice import (
     apply,
     successors,
 )
-from lattice_planner.plan import OBJECTIVES, Goal, Plan, SearchStats, parse_move_kinds
+from lattice_planner.plan import (
+    OBJECTIVES,
+    Goal,
+    MoveTerrain,
+    Plan,
+    SearchStats,
+    parse_move_kinds,
+)
 from lattice_planner.search import heuristic
 from lattice_planner.search.astar import astar
 from lattice_planner.search.edit import Editable
@@ -64,6 +71,7 @@ from lattice_planner.search.graph import (
     CellEdges,
     CellGraph,
     OrientationClasses,
+    move_grades,
     move_of_code,
 )
 from lattice_planner.search.repair import ReverseLists
@@ -317,6 +325,7 @@ class Planner(Editable):
         if key not in self._reverse_lists:
             self._reverse_lists[key] = ReverseLists.of(reverse)
         return self._reverse_lists[key]
+
     # ------------------------------------------------------------------ escape from the margin
 
     def _escapes(self, start: State) -> bool:
@@ -406,24 +415,23 @@ class Planner(Editable):
         return best[1], best[2]
 
     def _prepend(self, start: State, prefix: tuple[Move, ...], rest: Plan) -> Plan:
-        """The escape moves from ``start`` followed by ``rest`` (costs by the spec's table)."""
+        """The escape moves from ``start`` followed by ``rest`` (costs by the cost model)."""
         states = [start]
-        energy_j = time_s = 0.0
         for move in prefix:
-            nxt = apply(states[-1], move)
-            terrain = self.escape_space().terrain_of(nxt.cell)
-            energy_j += self._costs["energy"].cost(COST_COLUMN[move.type], terrain)
-            time_s += self._costs["time"].cost(COST_COLUMN[move.type], terrain)
-            states.append(nxt)
+            states.append(apply(states[-1], move))
+        kinds = np.asarray([COST_COLUMN[m.type] for m in prefix], dtype=np.int64)
+        after = np.asarray([s.cell for s in states[1:]], dtype=np.int64).reshape(-1, 3)
+        energy, times, ground = self._move_costs([s.cell for s in states], kinds, after)
         return Plan(
             lattice=rest.lattice,
             objective=rest.objective,
             states=(*states, *rest.states[1:]),
             moves=(*prefix, *rest.moves),
-            energy_j=energy_j + rest.energy_j,
-            time_s=time_s + rest.time_s,
+            energy_j=float(energy.sum()) + rest.energy_j,
+            time_s=float(times.sum()) + rest.time_s,
             stats=replace(rest.stats, escape_moves=len(prefix)),
             map_revision=rest.map_revision,
+            ground=(ground + rest.ground) if rest.ground else (),
         )
 
     # ------------------------------------------------------------------ request checks
@@ -653,15 +661,13 @@ class Planner(Editable):
             states.append(State.trusted(m, n, p, limbs))  # a move of a valid state: valid
             moves.append(move)
             along += (m, n, p)
-        terrain = self._terrain_along(np.asarray(along, dtype=np.int64).reshape(-1, 3))
         kinds = np.asarray(KIND_OF_CODE, dtype=np.int64)[np.asarray(codes, dtype=np.int64)]
+        energy, times, ground = self._move_costs(
+            [s.cell for s in states], kinds, np.asarray(along, dtype=np.int64).reshape(-1, 3)
+        )
         energy_j = 0.0
         time_s = 0.0
-        for e, t in zip(
-            self._costs["energy"].table[terrain, kinds].tolist(),
-            self._costs["time"].table[terrain, kinds].tolist(),
-            strict=True,
-        ):
+        for e, t in zip(energy.tolist(), times.tolist(), strict=True):
             energy_j += e
             time_s += t
         return Plan(
@@ -673,7 +679,44 @@ class Planner(Editable):
             time_s=time_s,
             stats=stats,
             map_revision=self.map_revision,
+            ground=ground,
         )
+
+    def _move_costs(
+        self, cells: list, kinds: np.ndarray, after: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, tuple[MoveTerrain, ...]]:
+        """Energy and time of each move of a path (``cells``: the cells of its states, ``kinds``
+        its move kinds, ``after`` [K, 3] the cells the moves end in) by the cost model: the
+        terrain of the end cell and, where the floor is not flat, the slope factor; and the
+        ground of each move for the plan document."""
+        terrain = self._terrain_along(after)
+        energy = self._costs["energy"].table[terrain, kinds]
+        times = self._costs["time"].table[terrain, kinds]
+        space = self.space
+        if space.ground is None or not len(kinds):
+            names = [TERRAIN_CLASSES[t] for t in terrain.tolist()]
+            ground = tuple(
+                MoveTerrain(n, 0.0, 0.0, 0.0, float(e), float(t))
+                for n, e, t in zip(names, energy.tolist(), times.tolist(), strict=True)
+            )
+            return energy, times, ground
+        src = np.asarray(cells[:-1], dtype=np.int64).reshape(-1, 3)
+        grade, steep = move_grades(space, kinds, src, after)
+        energy = energy * self._costs["energy"].slope.factor(kinds, grade)
+        times = times * self._costs["time"].slope.factor(kinds, grade)
+        _, _, rough = space.ground.at(after[:, 0] - space.m0, after[:, 1] - space.n0, after[:, 2])
+        ground = tuple(
+            MoveTerrain(
+                TERRAIN_CLASSES[int(terrain[i])],
+                math.degrees(float(grade[i])),
+                math.degrees(float(steep[i])),
+                float(rough[i]),
+                float(energy[i]),
+                float(times[i]),
+            )
+            for i in range(len(kinds))
+        )
+        return energy, times, ground
 
     def _terrain_along(self, cells: np.ndarray) -> np.ndarray:
         """Terrain class of each cell (m, n, p) of [K, 3] (flat outside the free space's box)."""
