@@ -7,7 +7,9 @@ import importlib
 from executor.experiments.base import Experiment
 from lattice_planner.errors import BadInput
 
-EXPERIMENTS: dict[str, str] = {}
+EXPERIMENTS: dict[str, str] = {
+    "terrain": "executor.experiments.terrain:EXPERIMENT",
+}
 
 
 def names() -> list[str]:
