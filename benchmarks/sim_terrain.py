@@ -26,37 +26,43 @@ import argparse
 import math
 import sys
 import tempfile
-import time
-from dataclasses import replace
+import threading
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from sim_trial import quiet_stdout  # noqa: E402
-
-from executor.motion.config import load_gait  # noqa: E402
+from executor.experiments.trial import Setup, goal_run, open_sim  # noqa: E402
 from executor.motion.segments import build_segment  # noqa: E402
 from executor.robot.file import load_robot  # noqa: E402
-from executor.run.config import load_executor_config  # noqa: E402
-from executor.run.log import NullLog  # noqa: E402
 from executor.run.observe import observe_state  # noqa: E402
-from executor.run.runner import RunConfig, Runner  # noqa: E402
-from executor.world.bridge import planner_config, world_from_map  # noqa: E402
+from executor.world.bridge import world_from_map  # noqa: E402
 from lattice_planner.lattice import CRAWL_VECTORS, Crawl, Pivot, State, Tumble, apply  # noqa: E402
 from lattice_planner.maps.loader import load_map  # noqa: E402
-from lattice_planner.plan import Goal  # noqa: E402
-from lattice_planner.search.planner import Planner  # noqa: E402
-from sim_backend.model import load_sim_config  # noqa: E402
-from sim_backend.pybullet_world import BulletWorld  # noqa: E402
-from support.local_sim import LocalSim  # noqa: E402
 
-LIMITS_OFF = dict(
-    tumble_up_max_deg=90.0, tumble_down_max_deg=90.0, crawl_max_deg=90.0, pivot_max_deg=90.0
-)
 STRIP = "bounds: [0.0, 0.0, {x1}, 2.0]\nresolution: 0.05\nstart: {{xy: [{x0}, 1.0]}}\n"
+
+
+@dataclass(frozen=True)
+class Kit:
+    """The experiments' setup with the planner's slope limits lifted, and the robot."""
+
+    setup: Setup
+    robot: object
+
+    @property
+    def exe(self):
+        return self.setup.executor
+
+    @classmethod
+    def load(cls) -> Kit:
+        base = Setup.load()
+        rates = base.config.rates.without_slope_limits()
+        return cls(
+            setup=replace(base, config=replace(base.config, rates=rates)), robot=load_robot()
+        )
 
 
 def ground_yaml(name: str, *, angle_deg: float = 0.0, seed: int = 0) -> tuple[str, float, float]:
@@ -91,65 +97,31 @@ def run_ground(
     goal_x: float,
     *,
     seed: int,
-    robot,
-    sim,
-    gait,
-    exe,
-    cfg,
-    friction: float | None = None,
+    setup: Kit,
     frequency_hz: float | None = None,
 ) -> dict:
-    """One closed-loop run to the goal cell; the backend's energy and sim time (``friction``:
-    the floor's, slopes included; default the bridge's 0.6)."""
-    rng = np.random.default_rng(seed)
-    sim = replace(
-        sim,
-        stiffness_scale=sim.stiffness_scale * float(rng.uniform(0.95, 1.05)),
-        spawn_xy_jitter_m=0.005,
-        spawn_yaw_jitter_rad=math.radians(3.0),
+    """One closed-loop run to the goal cell (the experiments' goal-run helper, its seeded
+    perturbations); the backend's energy and sim time."""
+    grid = load_map(path)
+    out = goal_run(
+        grid=grid,
+        start_xy_m=grid.start_xy_m,
+        goal_xy_m=(goal_x, 1.0),
+        seed=seed,
+        moves=("tumble", "pivot"),
+        frequency_hz=frequency_hz,
+        setup=setup.setup,
+        perturb=True,
     )
-    spec = world_from_map(path, config=cfg, **({"friction_flat": friction} if friction else {}))
-    lattice = cfg.lattice
-    start = State.from_tuple(spec.spawn_state)
-    gx, gy = lattice.centroid(lattice.cell_at(goal_x, 1.0))
-    planner = Planner.from_config(load_map(path), cfg)
-    with quiet_stdout():
-        world = BulletWorld(robot=robot, sim=sim, world=spec, seed=seed)
-    try:
-        world.spawn_from_world()
-        backend = LocalSim.around(world)
-        s0 = backend.svc.state()
-        o0 = observe_state(s0, lattice=lattice, config=exe)
-        runner = Runner(
-            planner=planner,
-            backend=backend,
-            robot=robot,
-            gait=gait,
-            log=NullLog(),
-            config=RunConfig(
-                objective="energy",
-                moves=("tumble", "pivot"),
-                executor=exe,
-                frequency_hz=frequency_hz,
-            ),
-        )
-        t0 = time.perf_counter()
-        res = runner.run(start, Goal(gx, gy), run_id="terrain")
-        s1 = backend.svc.state()
-        o1 = observe_state(s1, lattice=lattice, config=exe)
-        c0 = o0.centroid_xy_m or lattice.centroid(start.cell)
-        c1 = o1.centroid_xy_m or (math.nan, math.nan)
-        return dict(
-            reached=res.outcome == "reached",
-            reason=res.reason,
-            moves=res.moves_done,
-            distance_m=float(math.dist(c0, c1)),
-            sim_s=float(s1.t_s - s0.t_s),
-            energy_j=float((s1.energy_j or 0.0) - (s0.energy_j or 0.0)),
-            wall_s=time.perf_counter() - t0,
-        )
-    finally:
-        world.close()
+    return {
+        "reached": out["success"],
+        "reason": out["reason"],
+        "moves": out["moves_done"],
+        "distance_m": out["net_m"],
+        "sim_s": out["time_s"],
+        "energy_j": out["energy_j"],
+        "wall_s": out["run_wall_s"],
+    }
 
 
 def summary(name: str, runs: list[dict]) -> dict:
@@ -185,7 +157,7 @@ def part_runs(args, kit) -> None:
                 text, _, goal_x = ground_yaml(name, angle_deg=angle, seed=t)
                 path = Path(tmp) / f"g{t}.yaml"
                 path.write_text(text)
-                runs.append(run_ground(path, goal_x, seed=args.seed + t, **kit))
+                runs.append(run_ground(path, goal_x, seed=args.seed + t, setup=kit))
             s = summary(name, runs)
             flat = s if name == "flat" else flat
             rel_e = s["j_per_m"] / flat["j_per_m"] if flat else math.nan
@@ -198,42 +170,26 @@ def part_runs(args, kit) -> None:
             )
 
 
-def one_move(
-    path: Path,
-    move,
-    *,
-    seed: int,
-    robot,
-    sim,
-    gait,
-    exe,
-    cfg,
-    friction: float | None = None,
-    frequency_hz: float | None = None,
-) -> bool:
+def one_move(path: Path, move, *, seed: int, setup: Kit, frequency_hz=None) -> bool:
     """One segment from the map's start; whether the planned state is observed after it."""
-    spec = world_from_map(path, config=cfg, **({"friction_flat": friction} if friction else {}))
-    start = State.from_tuple(spec.spawn_state)
-    with quiet_stdout():
-        world = BulletWorld(robot=robot, sim=sim, world=spec, seed=seed)
-    try:
-        world.spawn_from_world()
-        backend = LocalSim.around(world)
+    grid = load_map(path)
+    cfg = setup.setup.config
+    backend = open_sim(grid, setup.setup, start_xy_m=grid.start_xy_m, seed=seed)
+    with backend:
+        start = observe_state(backend.latest_state(), lattice=cfg.lattice, config=setup.exe).state
         seg = build_segment(
             run_id="slope",
             index=0,
             start=start,
             move=move,
             lattice=cfg.lattice,
-            robot=robot,
-            gait=gait,
+            robot=setup.robot,
+            gait=setup.setup.gait,
             frequency_hz=frequency_hz,
         )
-        out = backend.execute(seg, timeout_s=120.0, cancel=__import__("threading").Event())
-        obs = observe_state(out.state, lattice=cfg.lattice, config=exe)
+        out = backend.execute(seg, timeout_s=120.0, cancel=threading.Event())
+        obs = observe_state(out.state, lattice=cfg.lattice, config=setup.exe)
         return bool(obs.ok and obs.state == apply(start, move))
-    finally:
-        world.close()
 
 
 def part_moves(args, kit) -> None:
@@ -247,10 +203,10 @@ def part_moves(args, kit) -> None:
             )
             path = Path(tmp) / "s.yaml"
             path.write_text(text)
-            spec = world_from_map(path, config=kit["cfg"])
+            spec = world_from_map(path, config=kit.setup.config)
             start = State.from_tuple(spec.spawn_state)
             moves = {"pivot +1": Pivot(1), "pivot -1": Pivot(-1)}
-            lat = kit["cfg"].lattice
+            lat = kit.setup.config.lattice
             for k in range(3):
                 to = apply(start, Tumble(k)).cell
                 dx = lat.centroid(to)[0] - lat.centroid(start.cell)[0]
@@ -262,7 +218,9 @@ def part_moves(args, kit) -> None:
                 kind = "up" if dx > 0.05 else "down" if dx < -0.05 else "across"
                 moves[f"crawl {kind} {dm:+d},{dn:+d}"] = Crawl(to)
             for label, move in moves.items():
-                ok = [one_move(path, move, seed=args.seed + t, **kit) for t in range(args.trials)]
+                ok = [
+                    one_move(path, move, seed=args.seed + t, setup=kit) for t in range(args.trials)
+                ]
                 print(f"| {label} | {angle:g} | {sum(ok)}/{len(ok)} |", flush=True)
 
 
@@ -274,15 +232,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
     args.angles = [float(a) for a in args.angles.split(",") if a]
-    cfg = planner_config(None)
-    cfg = replace(cfg, rates=replace(cfg.rates, **LIMITS_OFF))
-    kit = dict(
-        robot=load_robot(),
-        sim=load_sim_config(),
-        gait=load_gait(),
-        exe=load_executor_config(),
-        cfg=cfg,
-    )
+    kit = Kit.load()
     for part in args.part.split(","):
         {"runs": part_runs, "moves": part_moves}[part](args, kit)
 

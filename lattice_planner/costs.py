@@ -33,19 +33,16 @@ CRAWL = 2
 DEFAULT_INFLATION_M = 0.02
 
 
-#: the slope at which the slope factors below are measured (the steepest a world YAML allows)
-SLOPE_REF_RAD = math.radians(30.0)
-
-
 @dataclass(frozen=True)
 class CostRates:
     """Per-metre energies (by terrain class), mean speeds and the slope model.
 
     Flat and natural: the seed paper's Table III and speeds (the spec's defaults). Cluttered,
     slopes and the slope limits: measured in the sim (docs/terrain.md, benchmarks/sim_terrain.py).
-    A move on a grade alpha (+ uphill) costs its terrain's cost x (1 + k sin|alpha| / sin 30 deg),
-    k the ``*_k`` of its kind and direction (the extra share at 30 degrees; >= 0, so no slope
-    makes a move cheaper than on the level and the planner's heuristic stays a lower bound).
+    A move on a grade alpha (+ uphill) costs its terrain's cost x (1 + k sin|alpha|), k the
+    ``*_k`` of its kind and direction (the extra share per unit of sin alpha, fitted to the
+    sim's runs; >= 0, so no slope makes a move cheaper than on the level and the planner's
+    heuristic stays a lower bound).
     """
 
     tumble_energy_flat_j_per_m: float = 680.0
@@ -54,24 +51,30 @@ class CostRates:
     crawl_energy_natural_j_per_m: float = 2284.0
     tumble_speed_m_per_s: float = 0.125
     crawl_speed_m_per_s: float = 0.138
-    #: cluttered ground (a sheet over bumps): the flat figures x the sim's cluttered / flat ratios
-    tumble_energy_cluttered_j_per_m: float = 728.0
-    crawl_energy_cluttered_j_per_m: float = 2284.0
-    cluttered_time_factor: float = 1.0
-    #: slope factors (extra share of a move's cost at 30 degrees; the sim's 30-degree runs)
-    tumble_up_energy_k: float = 0.0
-    tumble_up_time_k: float = 0.0
+    #: cluttered ground (a sheet over bumps): the flat figures x the sim's cluttered / flat
+    #: ratios, energy 1.49 and time 1.69 per metre (benchmarks/sim_terrain.py, docs/terrain.md)
+    tumble_energy_cluttered_j_per_m: float = 1013.0
+    crawl_energy_cluttered_j_per_m: float = 2742.0
+    cluttered_time_factor: float = 1.69
+    #: slope factors: extra share of a move's cost per unit of sin(grade). Uphill: the sim's
+    #: 2 m runs at 2.5 deg cost x1.175 energy, x1.189 time per metre of the flat runs; downhill
+    #: the sim was cheaper (x0.91 at 2.5 deg, x0.75 at 5: the robot slides), held at 0
+    tumble_up_energy_k: float = 4.01
+    tumble_up_time_k: float = 4.33
     tumble_down_energy_k: float = 0.0
     tumble_down_time_k: float = 0.0
     crawl_slope_energy_k: float = 0.0
     crawl_slope_time_k: float = 0.0
     pivot_slope_energy_k: float = 0.0
     pivot_slope_time_k: float = 0.0
-    #: the steepest ground each move kind is planned on (degrees; the sim's trials)
-    tumble_up_max_deg: float = 30.0
-    tumble_down_max_deg: float = 30.0
-    crawl_max_deg: float = 30.0
-    pivot_max_deg: float = 30.0
+    #: the steepest ground each move kind is planned on (degrees; the sim's trials,
+    #: docs/terrain.md): the grade of a tumble up / down, and the tilt of the cells a move
+    #: touches
+    tumble_up_max_deg: float = 2.5
+    tumble_down_max_deg: float = 20.0
+    tumble_tilt_max_deg: float = 20.0
+    crawl_max_deg: float = 1.0
+    pivot_max_deg: float = 5.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -100,6 +103,11 @@ class CostRates:
             self.crawl_energy_natural_j_per_m,
             self.crawl_energy_cluttered_j_per_m,
         )[terrain]
+
+    def without_slope_limits(self) -> CostRates:
+        """The same model with every slope limit at 90 degrees (what the sim can do decides:
+        the measurements of the limits and the terrain experiment's slopes)."""
+        return replace(self, **{f.name: 90.0 for f in fields(self) if f.name.endswith("_max_deg")})
 
     def time_factor(self, terrain: int) -> float:
         return (1.0, 1.0, self.cluttered_time_factor)[terrain]
@@ -133,6 +141,11 @@ class CostRates:
                 math.radians(self.pivot_max_deg),
                 math.radians(self.crawl_max_deg),
             ),
+            max_tilt_rad=(
+                math.radians(self.tumble_tilt_max_deg),
+                math.radians(self.pivot_max_deg),
+                math.radians(self.crawl_max_deg),
+            ),
         )
 
 
@@ -142,32 +155,35 @@ class SlopeModel:
 
     A move's *grade* is the rise of the ground's height (mean of a cell's three vertex heights)
     from its start cell to its end cell over the distance its centroid moves (a pivot: none,
-    its grade is the tilt of its cell, priced as uphill); its *steepness* is the largest of
-    |grade| and the tilts of the two cells (the slope of the plane through a cell's vertices).
-    A move is refused where its steepness exceeds the limit of its direction (up for grade >= 0).
+    its grade is the tilt of its cell, priced as uphill); its *tilt* is the larger tilt of the
+    two cells (the slope of the plane through a cell's vertices). A move is refused where its
+    |grade| exceeds the limit of its direction (up for grade >= 0) or its tilt the tilt limit
+    of its kind.
     """
 
     k_up: tuple[float, float, float]
     k_down: tuple[float, float, float]
     max_up_rad: tuple[float, float, float]
     max_down_rad: tuple[float, float, float]
+    max_tilt_rad: tuple[float, float, float]
 
     def factor(self, kind: int | np.ndarray, grade_rad: np.ndarray | float) -> np.ndarray:
-        """1 + k sin|grade| / sin 30 deg, k of the grade's direction."""
+        """1 + k sin|grade|, k of the grade's direction."""
         kind = np.asarray(kind)
         grade = np.asarray(grade_rad, dtype=float)
         k = np.where(grade >= 0, np.asarray(self.k_up)[kind], np.asarray(self.k_down)[kind])
-        return 1.0 + k * np.sin(np.abs(grade)) / math.sin(SLOPE_REF_RAD)
+        return 1.0 + k * np.sin(np.abs(grade))
 
     def allowed(
-        self, kind: int | np.ndarray, grade_rad: np.ndarray | float, steep_rad: np.ndarray | float
+        self, kind: int | np.ndarray, grade_rad: np.ndarray | float, tilt_rad: np.ndarray | float
     ) -> np.ndarray:
         kind = np.asarray(kind)
         grade = np.asarray(grade_rad, dtype=float)
         limit = np.where(
             grade >= 0, np.asarray(self.max_up_rad)[kind], np.asarray(self.max_down_rad)[kind]
         )
-        return np.asarray(steep_rad) <= limit + 1e-9
+        tilt_ok = np.asarray(tilt_rad) <= np.asarray(self.max_tilt_rad)[kind] + 1e-9
+        return (np.abs(grade) <= limit + 1e-9) & tilt_ok
 
 
 @dataclass(frozen=True, eq=False)
@@ -322,9 +338,7 @@ def with_costs_file(config: PlannerConfig, path: str | Path) -> PlannerConfig:
     base = {f.name: getattr(config.rates, f.name) for f in fields(config.rates)}
     if not isinstance(doc["costs"], dict):
         raise ConfigError(f"{path}: costs must be a table")
-    rates = section_dataclass(
-        CostRates, {**base, **doc["costs"]}, where="costs", source=str(path)
-    )
+    rates = section_dataclass(CostRates, {**base, **doc["costs"]}, where="costs", source=str(path))
     return replace(config, rates=rates)
 
 

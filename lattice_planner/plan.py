@@ -58,12 +58,12 @@ class SearchStats:
 @dataclass(frozen=True)
 class MoveTerrain:
     """The ground of one move of a plan: its terrain class (of the cell it ends in), grade
-    (+ uphill) and steepness (lattice_planner.costs.SlopeModel), the roughness of the cell it
+    (+ uphill) and tilt (lattice_planner.costs.SlopeModel), the roughness of the cell it
     ends in, and the move's energy and time by the cost model."""
 
     terrain: str
     grade_deg: float
-    steepness_deg: float
+    tilt_deg: float
     roughness_m: float
     energy_j: float
     time_s: float
@@ -72,7 +72,7 @@ class MoveTerrain:
         return {
             "terrain": self.terrain,
             "grade_deg": round(self.grade_deg, 3),
-            "steepness_deg": round(self.steepness_deg, 3),
+            "tilt_deg": round(self.tilt_deg, 3),
             "roughness_m": round(self.roughness_m, 5),
             "energy_j": self.energy_j,
             "time_s": self.time_s,

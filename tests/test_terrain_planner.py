@@ -15,7 +15,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lattice_planner.costs import (
-    SLOPE_REF_RAD,
     CostRates,
     PlannerConfig,
     load_config,
@@ -32,10 +31,11 @@ LAT = Lattice()
 STEP_M = LAT.side_m / SQRT3
 #: a model with every slope term switched on, limits low enough to bite
 RATES = CostRates(
-    tumble_up_energy_k=0.9,
-    tumble_down_energy_k=0.25,
+    tumble_up_energy_k=1.8,
+    tumble_down_energy_k=0.5,
     tumble_up_max_deg=18.0,
     tumble_down_max_deg=24.0,
+    tumble_tilt_max_deg=26.0,
     tumble_energy_cluttered_j_per_m=1000.0,
 )
 
@@ -57,9 +57,10 @@ def open_grid(*, slopes=(), relief=(), terrain_box=None, cls=0) -> OccupancyGrid
 
 def reference_cost(grid: OccupancyGrid, rates: CostRates, start, goal_cell) -> float:
     """Dijkstra over cells, tumbles only, priced from the spec's words and the model's,
-    written apart from the planner: flat cost x (1 + k sin|grade| / sin 30 deg), grade from
-    the mean vertex heights, steepness = max(|grade|, the cells' tilts) refused past a limit."""
-    planner = Planner.from_config(grid, PlannerConfig(rates=replace(rates, **_NO_LIMITS)))
+    written apart from the planner: flat cost x (1 + k sin|grade|), grade from
+    the mean vertex heights; |grade| past its direction's limit or a cell's tilt past the
+    tilt limit refused."""
+    planner = Planner.from_config(grid, PlannerConfig(rates=rates.without_slope_limits()))
     space = planner.space
     heights = height_map(grid)
 
@@ -74,14 +75,15 @@ def reference_cost(grid: OccupancyGrid, rates: CostRates, start, goal_cell) -> f
     def price(a, b):
         (ha, ta), (hb, tb) = ground(a), ground(b)
         grade = math.atan2(hb - ha, STEP_M)
-        steep = max(abs(grade), ta, tb)
         up = grade >= 0
         limit = rates.tumble_up_max_deg if up else rates.tumble_down_max_deg
-        if steep > math.radians(limit) + 1e-9:
+        if abs(grade) > math.radians(limit) + 1e-9:
+            return math.inf
+        if max(ta, tb) > math.radians(rates.tumble_tilt_max_deg) + 1e-9:
             return math.inf
         k = rates.tumble_up_energy_k if up else rates.tumble_down_energy_k
         base = rates.tumble_energy_j_per_m(space.terrain_of(b)) * STEP_M
-        return base * (1 + k * math.sin(abs(grade)) / math.sin(SLOPE_REF_RAD))
+        return base * (1 + k * math.sin(abs(grade)))
 
     dist = {start: 0.0}
     heap = [(0.0, start)]
@@ -101,11 +103,6 @@ def reference_cost(grid: OccupancyGrid, rates: CostRates, start, goal_cell) -> f
                 dist[nxt] = nd
                 heapq.heappush(heap, (nd, nxt))
     return math.inf
-
-
-_NO_LIMITS = dict(
-    tumble_up_max_deg=90.0, tumble_down_max_deg=90.0, crawl_max_deg=90.0, pivot_max_deg=90.0
-)
 
 
 def plan(grid, rates=RATES, moves=("tumble",), objective="energy"):
@@ -151,22 +148,24 @@ def test_a_slope_or_patch_changes_the_cost_exactly_as_the_model_says(
     assert sum(g.energy_j for g in got.ground) == pytest.approx(got.energy_j, rel=1e-12)
     for g in got.ground:
         limit = RATES.tumble_up_max_deg if g.grade_deg >= 0 else RATES.tumble_down_max_deg
-        assert g.steepness_deg <= limit + 1e-6
+        assert abs(g.grade_deg) <= limit + 1e-6 and g.tilt_deg <= RATES.tumble_tilt_max_deg + 1e-6
         k = RATES.tumble_up_energy_k if g.grade_deg >= 0 else RATES.tumble_down_energy_k
         flat_j = RATES.tumble_energy_j_per_m(TERRAIN_CLASSES.index(g.terrain)) * STEP_M
-        factor = 1 + k * math.sin(math.radians(abs(g.grade_deg))) / math.sin(SLOPE_REF_RAD)
+        factor = 1 + k * math.sin(math.radians(abs(g.grade_deg)))
         assert g.energy_j == pytest.approx(flat_j * factor, rel=1e-4)
 
 
 def test_a_ramp_steeper_than_the_limit_is_walked_around():
-    """A 25-degree ramp across the middle with a gap: tumbles go round it (up limit 18)."""
-    ramp = [Slope(2.0, 0.0, 2.8, 2.2, math.radians(25.0), 0.0)]
+    """A 25-degree ramp up and down across the middle with a gap: tumbles go round it (up
+    limit 18); with the limits at 30 they go over it."""
+    up, down = math.radians(25.0), math.radians(25.0)
+    ramp = [Slope(2.0, 0.0, 2.6, 2.2, up, 0.0), Slope(2.6, 0.0, 3.2, 2.2, down, math.pi)]
     planner, got = plan(open_grid(slopes=ramp))
-    assert max(g.steepness_deg for g in got.ground) <= 18.0 + 1e-6
+    assert max(abs(g.grade_deg) for g in got.ground) <= 18.0 + 1e-6
     assert any(planner.lattice.centroid(s.cell)[1] > 2.2 for s in got.states)  # via the gap
-    gentle = replace(RATES, tumble_up_max_deg=30.0, tumble_down_max_deg=30.0)
-    _, over = plan(open_grid(slopes=ramp), rates=gentle)
-    assert max(g.steepness_deg for g in over.ground) > 18.0  # allowed: straight over it
+    steep = dict(tumble_up_max_deg=30.0, tumble_down_max_deg=30.0, tumble_tilt_max_deg=30.0)
+    _, over = plan(open_grid(slopes=ramp), rates=replace(RATES, **steep))
+    assert max(abs(g.grade_deg) for g in over.ground) > 18.0  # allowed: straight over it
 
 
 def test_the_plan_json_names_the_terrain_of_every_move(tmp_path):
@@ -175,7 +174,7 @@ def test_the_plan_json_names_the_terrain_of_every_move(tmp_path):
     _, got = plan(grid)
     doc = got.to_json()
     for move in doc["moves"]:
-        assert {"type", "terrain", "grade_deg", "steepness_deg", "roughness_m"} <= set(move)
+        assert {"type", "terrain", "grade_deg", "tilt_deg", "roughness_m"} <= set(move)
     assert "natural" in {m["terrain"] for m in doc["moves"]}
     assert max(m["roughness_m"] for m in doc["moves"]) > 0.001
     assert set(doc["cost"]) == {"energy_j", "time_s", "moves"}
@@ -206,15 +205,22 @@ def test_tumble_plan_costs_flag(tmp_path):
         "  - {box: [2.8, 0.0, 3.6, 3.0], angle_deg: 20, heading_deg: 180}\n"
     )
     costs = tmp_path / "costs.toml"
-    costs.write_text("[costs]\ntumble_up_max_deg = 10\ntumble_down_max_deg = 10\n")
+    costs.write_text(
+        "[costs]\ntumble_up_max_deg = 30\ntumble_down_max_deg = 30\ntumble_tilt_max_deg = 30\n"
+    )
     base = [sys.executable, "-m", "lattice_planner.cli.dispatch", "plan", str(world)]
     base += ["--start", "0.6,1.5", "--goal", "4.4,1.5", "--moves", "tumble"]
-    ok = subprocess.run(base, capture_output=True, text=True, check=False)
+    refused = subprocess.run(base, capture_output=True, text=True, check=False)
+    assert refused.returncode == 3 and "unreachable" in refused.stdout  # 20 deg: past 2.5 up
+    ok = subprocess.run(base + ["--costs", str(costs)], capture_output=True, text=True)
     assert ok.returncode == 0, ok.stderr
     doc = json.loads(ok.stdout)
-    assert max(m["steepness_deg"] for m in doc["moves"]) > 15
-    refused = subprocess.run(base + ["--costs", str(costs)], capture_output=True, text=True)
-    assert refused.returncode == 3 and "unreachable" in refused.stdout
+    assert max(abs(m["grade_deg"]) for m in doc["moves"]) > 15
+    up = [m for m in doc["moves"] if m["grade_deg"] > 1]
+    k = CostRates().tumble_up_energy_k  # the model's default, printed in the plan's moves
+    for m in up:
+        want = 680.0 * STEP_M * (1 + k * math.sin(math.radians(m["grade_deg"])))
+        assert m["energy_j"] == pytest.approx(want, rel=1e-4)
 
 
 def test_robot_file_model_loads():

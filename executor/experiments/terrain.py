@@ -53,12 +53,6 @@ PAPER_FLAT_TUMBLE_SPEED_CM_S = 12.5
 TARGETS = {"righting": 0.95, "slope_up": 0.90, "cluttered": 0.90, "irregular": 0.90}
 SLOPE_DEG = 30.0
 MAX_FALL_DRAWS = 6
-LIMITS_OFF = {
-    "tumble_up_max_deg": 90.0,
-    "tumble_down_max_deg": 90.0,
-    "crawl_max_deg": 90.0,
-    "pivot_max_deg": 90.0,
-}
 
 
 def plan(trials: int | None = None, quick: bool = False) -> list[Trial]:
@@ -127,7 +121,7 @@ def run_trial(trial: Trial) -> dict[str, Any]:
         return _righting(trial)
     setup = Setup.load()
     if scenario in ("slope_up", "slope_down"):
-        rates = dataclasses.replace(setup.config.rates, **LIMITS_OFF)
+        rates = setup.config.rates.without_slope_limits()
         setup = dataclasses.replace(setup, config=dataclasses.replace(setup.config, rates=rates))
     grid, start, goal = ground_of(scenario, trial.seed % 10_000)
     out = goal_run(

@@ -240,8 +240,8 @@ class CellGraph:
         src = np.broadcast_to(self.cells[rows][:, None, :], sub.shape + (3,))
         dst = self.cells[np.where(sub >= 0, sub, 0)]
         kind = np.broadcast_to(np.asarray(KIND_OF_CODE, dtype=np.int64)[codes], sub.shape)
-        grade, steep = move_grades(self.space, kind, src, dst)
-        ok = costs.slope.allowed(kind, grade, steep)
+        grade, tilt = move_grades(self.space, kind, src, dst)
+        ok = costs.slope.allowed(kind, grade, tilt)
         sub[~ok] = -1
         return costs.slope.factor(kind, grade)
 
@@ -249,8 +249,8 @@ class CellGraph:
 def move_grades(
     space: FreeSpace, kind: np.ndarray, src: np.ndarray, dst: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(grade, steepness) in radians of moves of ``kind`` from cells ``src`` to ``dst``
-    (absolute (m, n, p) in the last axis): see lattice_planner.costs.SlopeModel."""
+    """(grade, tilt) in radians of moves of ``kind`` from cells ``src`` to ``dst`` (absolute
+    (m, n, p) in the last axis): see lattice_planner.costs.SlopeModel."""
     ground = space.ground
     assert ground is not None
     hs, ts, _ = ground.at(src[..., 0] - space.m0, src[..., 1] - space.n0, src[..., 2])
@@ -258,8 +258,7 @@ def move_grades(
     side = space.lattice.side_m
     run = np.where(kind == TUMBLE, side / SQRT3, side)
     grade = np.where(kind == PIVOT, ts, np.arctan2(ht - hs, run))
-    steep = np.maximum(np.abs(grade), np.maximum(ts, tt))
-    return grade, steep
+    return grade, np.maximum(ts, tt)
 
 
 def _absolute(idx: np.ndarray, space: FreeSpace) -> np.ndarray:

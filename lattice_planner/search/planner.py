@@ -701,7 +701,7 @@ class Planner(Editable):
             )
             return energy, times, ground
         src = np.asarray(cells[:-1], dtype=np.int64).reshape(-1, 3)
-        grade, steep = move_grades(space, kinds, src, after)
+        grade, tilt = move_grades(space, kinds, src, after)
         energy = energy * self._costs["energy"].slope.factor(kinds, grade)
         times = times * self._costs["time"].slope.factor(kinds, grade)
         _, _, rough = space.ground.at(after[:, 0] - space.m0, after[:, 1] - space.n0, after[:, 2])
@@ -709,7 +709,7 @@ class Planner(Editable):
             MoveTerrain(
                 TERRAIN_CLASSES[int(terrain[i])],
                 math.degrees(float(grade[i])),
-                math.degrees(float(steep[i])),
+                math.degrees(float(tilt[i])),
                 float(rough[i]),
                 float(energy[i]),
                 float(times[i]),
