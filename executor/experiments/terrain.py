@@ -115,11 +115,22 @@ def ground_of(scenario: str, seed: int) -> tuple[OccupancyGrid, tuple, tuple]:
 # --------------------------------------------------------------------------- trials
 
 
+def _setup() -> Setup:
+    """The robot file's models; the run loop's wall-clock grace for a backend call raised to
+    60 s: the in-process sim plays every segment to its end on its own clock (it cannot hang),
+    and on a loaded machine it ran slower than real time, so the default 1 s grace ended 4 of
+    30 trials as backend_timeout in a first sweep."""
+    setup = Setup.load()
+    return dataclasses.replace(
+        setup, executor=dataclasses.replace(setup.executor, execute_grace_s=60.0)
+    )
+
+
 def run_trial(trial: Trial) -> dict[str, Any]:
     scenario = trial.get("scenario")
     if scenario == "righting":
         return _righting(trial)
-    setup = Setup.load()
+    setup = _setup()
     if scenario in ("slope_up", "slope_down"):
         rates = setup.config.rates.without_slope_limits()
         setup = dataclasses.replace(setup, config=dataclasses.replace(setup.config, rates=rates))
@@ -166,7 +177,7 @@ def _fall_segment(rng: np.random.Generator, *, robot, lattice, state, index: int
 
 
 def _righting(trial: Trial) -> dict[str, Any]:
-    setup = Setup.load()
+    setup = _setup()
     rng = np.random.default_rng(trial.seed)
     lattice = setup.config.lattice
     robot = load_robot(setup.robot_file)

@@ -35,6 +35,9 @@ from lattice_planner.plan import OBJECTIVES, Goal, Plan, parse_move_kinds
 from lattice_planner.pose import Pose
 
 Outcome = Literal["reached", "failed", "cancelled"]
+#: observations a righting manoeuvre answers (and, mid-run in closed loop, off_lattice: a
+#: footprint torn out of shape is a limb caught, a rigid one always snaps within tolerance)
+RIGHTED = ("fallen", "mirrored")
 _FAIL_BY_STATUS = {"timeout": "backend_timeout", "lost": "backend_lost"}
 #: the fields of a segment, its outcome and a status that their run-log events record
 _LOGGED_SEGMENT = (
@@ -481,8 +484,8 @@ class Runner:
             model_j=energy_j,
         )
         obs = self._observe(run.lattice, seg, outcome, planned_end)
-        if obs.status in ("fallen", "mirrored"):
-            righted = self._right(run, obs)
+        if obs.status in RIGHTED or (obs.status == "off_lattice" and self.config.closed_loop):
+            righted = self._right(run, obs)  # a torn footprint: a limb caught, as in a fall
             if isinstance(righted, RunResult):
                 return obs, righted
             obs = righted
@@ -504,7 +507,7 @@ class Runner:
             return None
         lattice = getattr(self.planner, "lattice", None) or Lattice()
         obs = observe_state(report, lattice=lattice, config=self.config.executor)
-        if obs.status not in ("fallen", "mirrored"):
+        if obs.status not in RIGHTED:
             return None
         run.lattice = lattice
         righted = self._right(run, obs)
@@ -512,10 +515,14 @@ class Runner:
         return righted if isinstance(righted, RunResult) else None
 
     def _right(self, run: _Run, obs: Observation) -> Observation | RunResult:
-        """Righting manoeuvres (executor.motion.righting) until the robot stands on three tips:
-        its observation then (the run's state is its snapped state), or the failed result."""
+        """Righting manoeuvres (executor.motion.righting) until the robot stands on three tips
+        in the shape of its footprint: its observation then (the run's state is its snapped
+        state), or the failed result (``fallen`` / ``off_lattice``, what the robot still is)."""
         assert run.lattice is not None
         limit = self.config.executor.max_rightings
+        if limit == 0 and obs.status == "off_lattice":
+            self._stop_backend("off_lattice")
+            return self._end(run, "failed", "off_lattice", obs.reason)
         for attempt in range(limit):
             if run.cancel.is_set():
                 return self._cancelled(run)
@@ -542,16 +549,17 @@ class Runner:
                 model_j=0.0,
             )
             obs = self._observe(run.lattice, seg, outcome, run.state)
-            if obs.status not in ("fallen", "mirrored"):
+            if obs.status not in (*RIGHTED, "off_lattice"):
                 if obs.state is not None:
                     run.state = obs.state
                 run.last_obs = None
                 return obs
-        self._stop_backend("fallen")
+        reason = "off_lattice" if obs.status == "off_lattice" else "fallen"
+        self._stop_backend(reason)
         return self._end(
             run,
             "failed",
-            "fallen",
+            reason,
             f"{obs.reason}" + (f" after {limit} righting manoeuvres" if limit else ""),
         )
 
