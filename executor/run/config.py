@@ -52,6 +52,10 @@ class ExecutorConfig:
     landing_side_max_hz: float = 0.9
     #: tumbles out of a blocked cell the robot landed in, per run
     max_escapes: int = 3
+    #: righting manoeuvres (executor.motion.righting) tried on a fallen robot before the run
+    #: fails with ``fallen``, each time it is found fallen (0: a fallen robot fails the run and
+    #: tumble serve refuses goals until it is stood up)
+    max_rightings: int = 3
 
     def __post_init__(self) -> None:
         w = "executor"
@@ -78,6 +82,7 @@ class ExecutorConfig:
         check_range(f"{w}.landing_side_band", self.landing_side_band, 0.0, 0.3)
         check_range(f"{w}.landing_side_max_hz", self.landing_side_max_hz, 0.0, 5.0)
         check_range(f"{w}.max_escapes", self.max_escapes, 0, 100)
+        check_range(f"{w}.max_rightings", self.max_rightings, 0, 10)
 
 
 def load_executor_config(path: str | Path | None = None) -> ExecutorConfig:
