@@ -181,35 +181,12 @@ def _righting(trial: Trial) -> dict[str, Any]:
     rng = np.random.default_rng(trial.seed)
     lattice = setup.config.lattice
     robot = load_robot(setup.robot_file)
-    box = (0.2, 0.2, 2.2, 2.2)
-    relief = (
-        [
-            Relief(
-                "irregular",
-                *box,
-                amplitude_m=0.02,
-                grain_m=0.05,
-                seed=trial.seed % 10_000,
-                friction=0.7,
-                preset="pebbles",
-            )
-        ]
-        if trial.index % 2
-        else []
-    )
-    grid = _grid(2.4, relief=relief, terrain_box=box if relief else None, cls="natural")
+    grid, ground = _righting_ground(trial)
     backend = open_sim(
         grid, setup, start_xy_m=(1.2, 1.0), seed=trial.seed, perturb=Perturbation.draw(trial.seed)
     )
     with backend:
-        start = observe_state(backend.latest_state(), lattice=lattice, config=setup.executor)
-        draws = 0
-        obs = start
-        while draws < MAX_FALL_DRAWS and obs.status not in ("fallen", "mirrored"):
-            seg = _fall_segment(rng, robot=robot, lattice=lattice, state=start.state, index=draws)
-            backend.execute(seg, timeout_s=60.0, cancel=None)
-            draws += 1
-            obs = observe_state(backend.latest_state(), lattice=lattice, config=setup.executor)
+        start, obs, draws = _knock_over(backend, rng, setup=setup, robot=robot)
         fallen = obs.status in ("fallen", "mirrored")
         here = backend.latest_state().base_pos_m
         cell = lattice.cell_at(here[0], here[1])
@@ -242,10 +219,42 @@ def _righting(trial: Trial) -> dict[str, Any]:
         "reason": result.reason,
         "moves_done": result.moves_done,
         "final_status": after.status,
-        "ground": "pebbles" if relief else "flat",
+        "ground": ground,
         "time_s": result.time_s,
         "energy_j": result.energy_j,
     }
+
+
+def _righting_ground(trial: Trial) -> tuple[Any, str]:
+    """The righting trial's floor: pebbles relief on odd trials, the flat floor on even ones."""
+    box = (0.2, 0.2, 2.2, 2.2)
+    if trial.index % 2 == 0:
+        return _grid(2.4, relief=[], terrain_box=None, cls="natural"), "flat"
+    relief = Relief(
+        "irregular",
+        *box,
+        amplitude_m=0.02,
+        grain_m=0.05,
+        seed=trial.seed % 10_000,
+        friction=0.7,
+        preset="pebbles",
+    )
+    return _grid(2.4, relief=[relief], terrain_box=box, cls="natural"), "pebbles"
+
+
+def _knock_over(backend: Any, rng: np.random.Generator, *, setup: Any, robot: Any):
+    """Throw the standing robot with random fall segments until it lies fallen (or the draws run
+    out): (the first observation, the last one, how many segments were played)."""
+    lattice = setup.config.lattice
+    start = observe_state(backend.latest_state(), lattice=lattice, config=setup.executor)
+    draws = 0
+    obs = start
+    while draws < MAX_FALL_DRAWS and obs.status not in ("fallen", "mirrored"):
+        seg = _fall_segment(rng, robot=robot, lattice=lattice, state=start.state, index=draws)
+        backend.execute(seg, timeout_s=60.0, cancel=None)
+        draws += 1
+        obs = observe_state(backend.latest_state(), lattice=lattice, config=setup.executor)
+    return start, obs, draws
 
 
 def _status(observation: Any) -> str:
