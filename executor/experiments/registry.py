@@ -10,6 +10,7 @@ from lattice_planner.errors import BadInput
 EXPERIMENTS: dict[str, str] = {
     "energy": "executor.experiments.energy:EXPERIMENT",
     "paths": "executor.experiments.paths:EXPERIMENT",
+    "terrain": "executor.experiments.terrain:EXPERIMENT",
     "window": "executor.experiments.window:EXPERIMENT",
 }
 

@@ -45,13 +45,17 @@ class ExecutorConfig:
     landing_gain: float = 3.8
     landing_band: float = 0.15
     #: the side-bend lever: 1 / |the step's sensitivity to the side bend| (0.52 in the sim at
-    #: 0.75 Hz; 0 = off), its band, and the highest gait frequency it is used at (less side
-    #: bend stops tumbles: at 0.85 of it from 1.0 Hz, docs/simulation.md)
+    #: 0.75 Hz, gain 1.9; 0 = off, the robot file's), its band, and the highest gait frequency
+    #: it is used at (less side bend stops tumbles: at 0.9 of it at 1.0 Hz, docs/simulation.md)
     landing_side_gain: float = 0.0
     landing_side_band: float = 0.15
     landing_side_max_hz: float = 0.9
     #: tumbles out of a blocked cell the robot landed in, per run
     max_escapes: int = 3
+    #: righting manoeuvres (executor.motion.righting) tried on a fallen robot before the run
+    #: fails with ``fallen``, each time it is found fallen (0: a fallen robot fails the run and
+    #: tumble serve refuses goals until it is stood up)
+    max_rightings: int = 3
 
     def __post_init__(self) -> None:
         w = "executor"
@@ -78,6 +82,7 @@ class ExecutorConfig:
         check_range(f"{w}.landing_side_band", self.landing_side_band, 0.0, 0.3)
         check_range(f"{w}.landing_side_max_hz", self.landing_side_max_hz, 0.0, 5.0)
         check_range(f"{w}.max_escapes", self.max_escapes, 0, 100)
+        check_range(f"{w}.max_rightings", self.max_rightings, 0, 10)
 
 
 def load_executor_config(path: str | Path | None = None) -> ExecutorConfig:
