@@ -28,7 +28,10 @@ def with_probe(monkeypatch):
     monkeypatch.setitem(registry.EXPERIMENTS, "probe", "support.experiment_probe:EXPERIMENT")
 
 
-def test_trials_run_in_worker_processes_in_order_and_a_raising_trial_is_a_failed_result():
+def test_trials_run_in_worker_processes_in_order_and_a_raising_trial_is_a_failed_result(
+    tmp_path, monkeypatch
+):
+    monkeypatch.setenv("TUMBLE_PROBE_RENDEZVOUS", str(tmp_path))
     trials = seeded(probe.plan(trials=3), 11)
     stream = io.StringIO()
     results = run_trials(probe.EXPERIMENT, trials, workers=2, stream=stream)
@@ -112,8 +115,14 @@ def test_a_backend_that_is_not_installed_is_unavailable_and_a_known_name_unknown
         registry.load("nosuch")
 
 
-def test_the_same_sweep_runs_on_a_local_dask_cluster_of_two_workers(with_probe, tmp_path):
+def test_the_same_sweep_runs_on_a_local_dask_cluster_of_two_workers(
+    with_probe, tmp_path, monkeypatch
+):
     import distributed
+
+    meeting = tmp_path / "meeting"
+    meeting.mkdir()
+    monkeypatch.setenv("TUMBLE_PROBE_RENDEZVOUS", str(meeting))
 
     with distributed.LocalCluster(
         n_workers=2,

@@ -3,11 +3,17 @@
 Each trial integrates a damped oscillator (``steps`` explicit steps, dt 1 ms) from the trial's
 seed and reports its final energy; trial ``fail_index`` of every cell raises, so the tests see
 a failed result carried through the pool. ``report`` writes a real PNG.
+
+With ``TUMBLE_PROBE_RENDEZVOUS`` set to a directory, every trial first leaves its process id there
+and waits (at most 60 s) until two different processes have: a test of "two workers share the
+sweep" that does not depend on how fast the second worker starts on a loaded machine.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +30,17 @@ def plan(*, trials: int | None = None, quick: bool = False) -> list[Trial]:
     ]
 
 
+def _rendezvous(directory: str, *, wait_s: float = 60.0) -> None:
+    """Leave this process's id in ``directory`` and wait until two processes have."""
+    Path(directory, f"{os.getpid()}.pid").touch()
+    deadline = time.monotonic() + wait_s
+    while len(list(Path(directory).glob("*.pid"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
 def run_trial(trial: Trial) -> dict:
+    if os.environ.get("TUMBLE_PROBE_RENDEZVOUS"):
+        _rendezvous(os.environ["TUMBLE_PROBE_RENDEZVOUS"])
     if trial.index == trial.get("fail_index"):
         raise ValueError(f"planted failure of trial {trial.index}")
     rng = np.random.default_rng(trial.seed)
