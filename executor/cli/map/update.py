@@ -61,6 +61,13 @@ def register(actions: argparse._SubParsersAction) -> None:
         default=None,
         help="the terrain class of the shapes: flat or natural (default: unchanged)",
     )
+    _add_source_flags(p)
+    add_client_flags(p, every_robot=True)
+    p.set_defaults(func=run, command_path="map update")
+
+
+def _add_source_flags(p: argparse.ArgumentParser) -> None:
+    """Where else the patches and the revision may come from: a patch file, an explicit number."""
     p.add_argument(
         "--from-file",
         default=None,
@@ -77,8 +84,6 @@ def register(actions: argparse._SubParsersAction) -> None:
         help="the revision this update makes (default: the file's, else one past the highest "
         "revision the serves hold)",
     )
-    add_client_flags(p, every_robot=True)
-    p.set_defaults(func=run, command_path="map update")
 
 
 def parse_polygon(text: str, *, flag: str = "--polygon") -> list[list[float]]:
