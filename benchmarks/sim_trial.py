@@ -80,6 +80,29 @@ class Trial:
         return bool(self.after.ok and self.after.state == self.planned)
 
 
+def _perturbed_world(rng: np.random.Generator, *, robot, sim, lattice):
+    """A world with floor friction x U(0.9, 1.1) and stiffness x U(0.95, 1.05), the robot spawned
+    on the standard pose with +-3 deg of yaw and 5 mm of xy jitter: (the world, its sim config)."""
+    sim = replace(
+        sim,
+        floor_friction=sim.floor_friction * float(rng.uniform(0.9, 1.1)),
+        stiffness_scale=sim.stiffness_scale * float(rng.uniform(0.95, 1.05)),
+    )
+    with quiet_stdout():
+        w = BulletWorld(robot=robot, sim=sim, seed=int(rng.integers(1 << 30)))
+    try:
+        w.spawn(
+            limbs=START.limbs,
+            tips_xy=lattice.vertices(START.cell),
+            yaw_jitter_rad=math.radians(3.0) * float(rng.uniform(-1, 1)),
+            xy_jitter_m=0.005,
+        )
+    except BaseException:
+        w.close()
+        raise
+    return w, sim
+
+
 def play_perturbed(
     move,
     *,
@@ -95,20 +118,8 @@ def play_perturbed(
 ) -> Trial:
     """``move`` from the standard pose on a perturbed robot; ``pneumatic`` defaults to the robot
     file's [pneumatic]."""
-    sim = replace(
-        sim,
-        floor_friction=sim.floor_friction * float(rng.uniform(0.9, 1.1)),
-        stiffness_scale=sim.stiffness_scale * float(rng.uniform(0.95, 1.05)),
-    )
-    with quiet_stdout():
-        w = BulletWorld(robot=robot, sim=sim, seed=int(rng.integers(1 << 30)))
+    w, sim = _perturbed_world(rng, robot=robot, sim=sim, lattice=lattice)
     try:
-        w.spawn(
-            limbs=START.limbs,
-            tips_xy=lattice.vertices(START.cell),
-            yaw_jitter_rad=math.radians(3.0) * float(rng.uniform(-1, 1)),
-            xy_jitter_m=0.005,
-        )
         events: list = []
         svc = SimService(
             world=w,
