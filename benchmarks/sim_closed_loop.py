@@ -43,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sim_trial import quiet_stdout  # noqa: E402
 
 from executor.experiments.backends import InProcessBackend  # noqa: E402
-from executor.motion.config import GaitConfig, load_gait  # noqa: E402
+from executor.motion.config import load_gait  # noqa: E402
 from executor.robot.file import load_robot  # noqa: E402
 from executor.run.config import ExecutorConfig, load_executor_config  # noqa: E402
 from executor.run.log import NullLog  # noqa: E402
@@ -115,15 +115,7 @@ def one_run(
     exe: ExecutorConfig,
     cfg,
 ) -> dict:
-    k_fric = float(rng.uniform(0.9, 1.1))
-    sim = replace(
-        sim,
-        floor_friction=sim.floor_friction * k_fric,
-        natural_friction=sim.natural_friction * k_fric,
-        stiffness_scale=sim.stiffness_scale * float(rng.uniform(0.95, 1.05)),
-        spawn_xy_jitter_m=0.005,
-        spawn_yaw_jitter_rad=math.radians(3.0),
-    )
+    sim = _perturbed(sim, rng)
     spec = world_from_map(
         map_path,
         config=cfg,
@@ -158,23 +150,43 @@ def one_run(
         res = runner.run(start, goal, run_id=scenario.name)
         wall = time.perf_counter() - t0
         obs = observe_state(backend.latest_state(), lattice=lattice, config=exe)
-        c = obs.centroid_xy_m or (math.nan, math.nan)
-        kinds = [e["event"] for e in log.events]
-        return dict(
-            reached=res.outcome == "reached",
-            reason=res.reason,
-            moves=res.moves_done,
-            planned=res.moves_planned,
-            trims=kinds.count("trim"),
-            escapes=kinds.count("escape"),
-            path_m=plan_path_m(first, lattice),
-            line_m=math.dist(lattice.centroid(start.cell), (gx, gy)),
-            err_m=float(math.hypot(c[0] - gx, c[1] - gy)),
-            sim_s=backend.sim_s,
-            wall_s=wall,
-        )
+        return _figures(res, obs, log=log, first=first, start=start, goal=goal, lattice=lattice) | {
+            "sim_s": backend.sim_s,
+            "wall_s": wall,
+        }
     finally:
         world.close()
+
+
+def _perturbed(sim, rng):
+    """The run's perturbations: friction x U(0.9, 1.1) (flat and natural alike), stiffness x
+    U(0.95, 1.05), spawn xy sigma 5 mm and yaw +-3 deg."""
+    k_fric = float(rng.uniform(0.9, 1.1))
+    return replace(
+        sim,
+        floor_friction=sim.floor_friction * k_fric,
+        natural_friction=sim.natural_friction * k_fric,
+        stiffness_scale=sim.stiffness_scale * float(rng.uniform(0.95, 1.05)),
+        spawn_xy_jitter_m=0.005,
+        spawn_yaw_jitter_rad=math.radians(3.0),
+    )
+
+
+def _figures(res, obs, *, log, first, start, goal, lattice) -> dict:
+    """One run's outcome, moves, trims, escapes, path lengths and final centroid error."""
+    c = obs.centroid_xy_m or (math.nan, math.nan)
+    kinds = [e["event"] for e in log.events]
+    return dict(
+        reached=res.outcome == "reached",
+        reason=res.reason,
+        moves=res.moves_done,
+        planned=res.moves_planned,
+        trims=kinds.count("trim"),
+        escapes=kinds.count("escape"),
+        path_m=plan_path_m(first, lattice),
+        line_m=math.dist(lattice.centroid(start.cell), (goal.x_m, goal.y_m)),
+        err_m=float(math.hypot(c[0] - goal.x_m, c[1] - goal.y_m)),
+    )
 
 
 HEADER = (
@@ -214,7 +226,7 @@ def _names(text: str) -> list[str]:
     return names
 
 
-def main() -> None:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=3, help="perturbed runs (seeds) per row")
     ap.add_argument("--freqs", default="0.75", help="frequencies of every scenario (Hz)")
@@ -236,22 +248,47 @@ def main() -> None:
     ap.add_argument(
         "--stroke-scale", type=float, default=None, help="override [gait.tumble] stroke_scale"
     )
-    args = ap.parse_args()
-    robot = load_robot()
-    sim = load_sim_config()
-    gait = load_gait()
-    exe = load_executor_config()
+    return ap
+
+
+def _scenario_rows(name: str, map_path: Path, *, args, freqs, models: dict) -> None:
+    """Print the rows of one scenario: every frequency x control variant, ``args.runs`` runs."""
+    exe = models["exe"]
+    variants = [("landing", exe, True)]
+    if name in set(_names(args.landing_off)):
+        variants.append(("no landing", replace(exe, landing_gain=0.0), True))
+    if args.open_loop and name == "straight":
+        variants.append(("open loop", exe, False))
+    for f in freqs:
+        for control, ex, closed in variants:
+            rng = np.random.default_rng(args.seed)
+            runs = [
+                one_run(
+                    scenario=SCENARIOS[name],
+                    map_path=map_path,
+                    f=f,
+                    closed=closed,
+                    rng=rng,
+                    robot=models["robot"],
+                    sim=models["sim"],
+                    gait=models["gait"],
+                    exe=ex,
+                    cfg=models["cfg"],
+                )
+                for _ in range(args.runs)
+            ]
+            print(row(name, control, f, runs), flush=True)
+
+
+def main() -> None:
+    args = _parser().parse_args()
+    gait, exe = load_gait(), load_executor_config()
     if args.stroke_scale is not None:
-        gait = GaitConfig(
-            tumble=replace(gait.tumble, stroke_scale=args.stroke_scale),
-            pivot=gait.pivot,
-            crawl=gait.crawl,
-        )
+        gait = replace(gait, tumble=replace(gait.tumble, stroke_scale=args.stroke_scale))
     cfg = planner_config(None)
+    models = dict(robot=load_robot(), sim=load_sim_config(), gait=gait, exe=exe, cfg=cfg)
     freqs = [float(x) for x in args.freqs.split(",") if x.strip()]
     straight_freqs = freqs + [float(x) for x in args.straight_freqs.split(",") if x.strip()]
-    landing_off = set(_names(args.landing_off))
-    off = replace(exe, landing_gain=0.0)
     print(
         f"closed-loop runs, {args.runs} runs per row, stroke_scale {gait.tumble.stroke_scale:g}, "
         f"landing_gain {exe.landing_gain:g}, "
@@ -268,30 +305,8 @@ def main() -> None:
             if scn.map_yaml is not None:
                 map_path = Path(tmp) / f"{name}.yaml"
                 map_path.write_text(scn.map_yaml)
-            variants = [("landing", exe, True)]
-            if name in landing_off:
-                variants.append(("no landing", off, True))
-            if args.open_loop and name == "straight":
-                variants.append(("open loop", exe, False))
-            for f in straight_freqs if name == "straight" else freqs:
-                for control, ex, closed in variants:
-                    rng = np.random.default_rng(args.seed)
-                    runs = [
-                        one_run(
-                            scenario=scn,
-                            map_path=map_path,
-                            f=f,
-                            closed=closed,
-                            rng=rng,
-                            robot=robot,
-                            sim=sim,
-                            gait=gait,
-                            exe=ex,
-                            cfg=cfg,
-                        )
-                        for _ in range(args.runs)
-                    ]
-                    print(row(name, control, f, runs), flush=True)
+            fs = straight_freqs if name == "straight" else freqs
+            _scenario_rows(name, map_path, args=args, freqs=fs, models=models)
     print(f"total wall time {time.perf_counter() - t_all:.0f} s", flush=True)
 
 
