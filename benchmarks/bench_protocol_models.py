@@ -18,13 +18,47 @@ import msgspec
 from executor.wire import protocol as P
 
 
+def finite(name: str, *values: float) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {v}")
+
+
+def _check_segment(seg) -> None:
+    """The pydantic segment model's cross-field checks (the same rules as protocol.Segment)."""
+    n = len(seg.t_s)
+    if n < 2:
+        raise ValueError("a segment needs at least 2 samples")
+    if len(seg.theta_rad) != n or len(seg.phi_rad) != n or len(seg.l_m) != n:
+        raise ValueError("t_s, theta_rad, phi_rad and l_m must have the same number of samples")
+    if len(seg.roles) != 4 or len(seg.gamma_rad) != 4:
+        raise ValueError("roles and gamma_rad name the 4 limbs")
+    if len(seg.start_state) != 7 or len(seg.end_state) != 7:
+        raise ValueError("start_state and end_state are 7 integers")
+    finite("frequency_hz/settle_s", seg.frequency_hz, seg.settle_s, *seg.gamma_rad)
+    prev = -math.inf
+    for t in seg.t_s:
+        if not math.isfinite(t) or t <= prev:
+            raise ValueError("t_s must be finite and strictly increasing")
+        prev = t
+    for row in seg.theta_rad:
+        if len(row) != 4:
+            raise ValueError("theta_rad rows have 4 values")
+        finite("theta_rad", *row)
+    for row in seg.phi_rad:
+        if len(row) != 4:
+            raise ValueError("phi_rad rows have 4 values")
+        finite("phi_rad", *row)
+        if any(p < -1e-9 or p > math.pi + 1e-9 for p in row):
+            raise ValueError("phi_rad must lie in [0, pi]")
+    for row in seg.l_m:
+        if len(row) != 12:
+            raise ValueError("l_m rows have 12 values")
+        finite("l_m", *row)
+
+
 def pydantic_models() -> tuple[type, type]:
     from pydantic import BaseModel, ConfigDict, Field, model_validator
-
-    def finite(name: str, *values: float) -> None:
-        for v in values:
-            if not math.isfinite(v):
-                raise ValueError(f"{name} must be finite, got {v}")
 
     class Strict(BaseModel):
         model_config = ConfigDict(strict=True, frozen=True, extra="ignore")
@@ -86,37 +120,7 @@ def pydantic_models() -> tuple[type, type]:
 
         @model_validator(mode="after")
         def check(self) -> SegmentPd:
-            n = len(self.t_s)
-            if n < 2:
-                raise ValueError("a segment needs at least 2 samples")
-            if len(self.theta_rad) != n or len(self.phi_rad) != n or len(self.l_m) != n:
-                raise ValueError(
-                    "t_s, theta_rad, phi_rad and l_m must have the same number of samples"
-                )
-            if len(self.roles) != 4 or len(self.gamma_rad) != 4:
-                raise ValueError("roles and gamma_rad name the 4 limbs")
-            if len(self.start_state) != 7 or len(self.end_state) != 7:
-                raise ValueError("start_state and end_state are 7 integers")
-            finite("frequency_hz/settle_s", self.frequency_hz, self.settle_s, *self.gamma_rad)
-            prev = -math.inf
-            for t in self.t_s:
-                if not math.isfinite(t) or t <= prev:
-                    raise ValueError("t_s must be finite and strictly increasing")
-                prev = t
-            for row in self.theta_rad:
-                if len(row) != 4:
-                    raise ValueError("theta_rad rows have 4 values")
-                finite("theta_rad", *row)
-            for row in self.phi_rad:
-                if len(row) != 4:
-                    raise ValueError("phi_rad rows have 4 values")
-                finite("phi_rad", *row)
-                if any(p < -1e-9 or p > math.pi + 1e-9 for p in row):
-                    raise ValueError("phi_rad must lie in [0, pi]")
-            for row in self.l_m:
-                if len(row) != 12:
-                    raise ValueError("l_m rows have 12 values")
-                finite("l_m", *row)
+            _check_segment(self)
             return self
 
     return GoalRequestPd, SegmentPd
