@@ -24,6 +24,23 @@ def finite(name: str, *values: float) -> None:
             raise ValueError(f"{name} must be finite, got {v}")
 
 
+def _check_goal(goal) -> None:
+    """The pydantic goal model's checks (the same rules as protocol.GoalRequest)."""
+    if goal.v != P.SCHEMA_VERSION:
+        raise ValueError(f"unsupported message version v={goal.v}")
+    finite("goal x_m/y_m", goal.x_m, goal.y_m)
+    if goal.goal_up is not None and goal.goal_up not in (0, 1, 2, 3):
+        raise ValueError("goal_up must be 0..3")
+    if not goal.moves:
+        raise ValueError("moves must name at least one move kind")
+    if goal.frequency_hz is not None and not (0.05 <= goal.frequency_hz <= 5.0):
+        raise ValueError("frequency_hz must be in [0.05, 5]")
+    if not (0.0 < goal.timeout_s <= 120.0):
+        raise ValueError("timeout_s must be in (0, 120]")
+    if len(goal.client) > 256:
+        raise ValueError("client name longer than 256 characters")
+
+
 def _check_segment(seg) -> None:
     """The pydantic segment model's cross-field checks (the same rules as protocol.Segment)."""
     n = len(seg.t_s)
@@ -78,19 +95,7 @@ def pydantic_models() -> tuple[type, type]:
 
         @model_validator(mode="after")
         def check(self) -> GoalRequestPd:
-            if self.v != P.SCHEMA_VERSION:
-                raise ValueError(f"unsupported message version v={self.v}")
-            finite("goal x_m/y_m", self.x_m, self.y_m)
-            if self.goal_up is not None and self.goal_up not in (0, 1, 2, 3):
-                raise ValueError("goal_up must be 0..3")
-            if not self.moves:
-                raise ValueError("moves must name at least one move kind")
-            if self.frequency_hz is not None and not (0.05 <= self.frequency_hz <= 5.0):
-                raise ValueError("frequency_hz must be in [0.05, 5]")
-            if not (0.0 < self.timeout_s <= 120.0):
-                raise ValueError("timeout_s must be in (0, 120]")
-            if len(self.client) > 256:
-                raise ValueError("client name longer than 256 characters")
+            _check_goal(self)
             return self
 
     class LatticePd(Strict):
