@@ -27,7 +27,15 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def demo(tmp_path: Path, *extra: str, port: int) -> subprocess.Popen:
+def ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def demo(
+    tmp_path: Path, *extra: str, port: int, sigint_ignored: bool = False
+) -> subprocess.Popen:
+    """The demo as a child; ``sigint_ignored`` starts it as a script without job control would
+    (a CI runner, ``cmd &``): with SIGINT ignored, which exec keeps."""
     env = dict(os.environ, PYTHONUNBUFFERED="1", RERUN_STRICT="1")
     env.pop("DISPLAY", None)
     return subprocess.Popen(
@@ -47,6 +55,7 @@ def demo(tmp_path: Path, *extra: str, port: int) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        preexec_fn=ignore_sigint if sigint_ignored else None,
     )
 
 
@@ -120,7 +129,8 @@ def test_demo_runs_a_short_goal_and_writes_the_run_folder(tmp_path):
 @pytest.mark.timeout(60)
 def test_demo_cleans_up_its_children_on_ctrl_c(tmp_path):
     port = free_port()
-    proc = demo(tmp_path, "--timeout", "100", port=port)
+    # started with SIGINT ignored, as CI starts it: the demo must take the signal back
+    proc = demo(tmp_path, "--timeout", "100", port=port, sigint_ignored=True)
     deadline = time.monotonic() + 40
     while time.monotonic() < deadline:
         logs = list((tmp_path / "runs").glob("*/sim.log"))

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import argparse
 import re
+import signal
 import sys
+import threading
 from importlib.metadata import PackageNotFoundError, entry_points, version
 
 from lattice_planner.cli.args import TumbleParser
@@ -69,7 +71,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def interruptible() -> None:
+    """Make SIGINT raise KeyboardInterrupt even when the process was started with it ignored.
+
+    A shell without job control (a CI script, ``cmd &``) starts background children with
+    SIGINT ignored, and Python then installs no handler of its own: ``kill -INT`` (and
+    ``tumble demo`` stopping its children) would do nothing. Every ``tumble`` command stops
+    cleanly on SIGINT, so it takes the signal back.
+    """
+    if threading.current_thread() is threading.main_thread() and (
+        signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    ):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def main(argv: list[str] | None = None) -> int:
+    interruptible()
     args_in = normalise_argv(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     args = parser.parse_args(args_in)
