@@ -31,9 +31,7 @@ def ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def demo(
-    tmp_path: Path, *extra: str, port: int, sigint_ignored: bool = False
-) -> subprocess.Popen:
+def demo(tmp_path: Path, *extra: str, port: int, sigint_ignored: bool = False) -> subprocess.Popen:
     """The demo as a child; ``sigint_ignored`` starts it as a script without job control would
     (a CI runner, ``cmd &``): with SIGINT ignored, which exec keeps."""
     env = dict(os.environ, PYTHONUNBUFFERED="1", RERUN_STRICT="1")
