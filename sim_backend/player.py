@@ -347,6 +347,11 @@ class Player:
         self._end_s = t_s + traj.duration_s + seg.settle_s
         return self._end_s
 
+    @property
+    def end_s(self) -> float:
+        """Sim time when the playing segment's command and settle hold are over."""
+        return self._end_s
+
     def finished(self, t_s: float) -> bool:
         return self.segment is not None and t_s >= self._end_s - 1e-9
 

@@ -54,11 +54,20 @@ class SimBusy(P.Unavailable):
     """The sim could not change its world for a map update."""
 
     code = "sim_busy"
+
+
 #: after a stop the robot counts as moving until no tip moves faster than this (m/s) over a
 #: state period: measured, a stopped robot comes below it 2.2-2.9 s (sim) after the stop
 SETTLED_TIP_SPEED_M_S = 0.01
 #: ... or at the latest this long (s, sim) after the relax ramp
 MAX_SETTLE_S = 10.0
+#: a segment is done when its settle hold is over and the robot has come to rest: the hub
+#: slower than this (m/s) over a state period. A tumble at 1.1 Hz is still rolling when its
+#: 0.25 s settle ends (the hub at 0.1-0.4 m/s); observed then, it would be judged fallen
+LANDED_HUB_SPEED_M_S = 0.02
+#: ... or at the latest this long (s, sim) after the settle hold (the executor's default
+#: execute margin is 2 s)
+MAX_LANDING_WAIT_S = 1.0
 
 
 def robot_state(
@@ -130,6 +139,7 @@ class SimService:
         self.seq = 0
         self.settling = False  # relaxing after a stop: played like a segment, reported moving
         self._tips_before: np.ndarray | None = None
+        self._hub_before: np.ndarray | None = None  # the hub at the last state period
         self.stall = StallWatch(clock)
         self._segment_since = 0.0  # clock() when the playing segment started
         self._quit = threading.Event()
@@ -295,6 +305,7 @@ class SimService:
             self.event("segment_refused", about=got, reason=got.reason)
         else:
             self._segment_since = self.clock()
+            self._hub_before = None
             self.event("segment_started", about=got)
 
     def _estop(self, msg: P.EStop) -> None:
@@ -372,16 +383,29 @@ class SimService:
         self.event("stopped", about=seg, reason=stalled_text(stall_s), with_state=True)
         return True
 
+    def _come_to_rest(self, obs: Observation) -> bool:
+        """The hub moved slower than LANDED_HUB_SPEED_M_S over the last state period (or
+        MAX_LANDING_WAIT_S passed since the segment's settle hold ended)."""
+        hub = np.asarray(obs.base_pos_m, dtype=float)
+        before, self._hub_before = self._hub_before, hub
+        if obs.t_s > self.player.end_s + MAX_LANDING_WAIT_S:
+            return True
+        if before is None:
+            return False
+        period = self._state_every * self.sim.dt_s
+        return float(np.linalg.norm(hub - before)) < LANDED_HUB_SPEED_M_S * period
+
     def play_step(self) -> None:
         """One state period of an active segment (or of the relax after a stop), then state
-        (and the done event when the segment ends)."""
+        (and the done event when the segment ends and the robot has come to rest)."""
         self.advance(self._state_every)
         obs = self.world.observe()
         self._check_health(obs)
         if self.settling and (self.player.busy or self._settled(obs)):
             self.settling = False
         self.publish_state(obs)
-        if self.player.finished(self.world.t_s):
+        landed = self._come_to_rest(obs)
+        if self.player.finished(self.world.t_s) and landed:
             seg = self.player.finish()
             if seg is not None:
                 self.event("segment_done", about=seg, with_state=True)

@@ -148,7 +148,9 @@ def test_window_quick_runs_real_tumbles_through_the_pool(tmp_path):
     assert main(["experiment", "window", "--out", str(out), "--quick", "--trials", "1"]) == 0
     rows = json.loads((out / "window.json").read_text())
     assert {(r["f_hz"], r["pneumatic"]) for r in rows} == {
-        (f, p) for f in (0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95, 1.05) for p in (1, 0)
+        (f, p)
+        for f in (0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95, 1.05, 1.15, 1.25)
+        for p in (1, 0)
     }
     at = {(r["f_hz"], r["pneumatic"]): r for r in rows}
     assert at[(0.75, True)]["trials"] == 1 and at[(0.75, True)]["success_rate"] == 1.0

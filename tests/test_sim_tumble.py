@@ -88,3 +88,25 @@ def test_less_side_bend_lands_farther_the_landing_controls_second_lever():
         finally:
             w.close()
     assert steps[1] > steps[0] + 0.01, steps  # measured 0.236 against 0.219 m
+
+
+def test_a_fast_tumble_is_judged_once_the_robot_has_come_to_rest():
+    """At 1.10 Hz the robot is still rolling when the 0.25 s settle hold ends; the sim holds
+    the segment open until the hub stops (service.LANDED_HUB_SPEED_M_S), so the done report
+    shows where it landed (judged at the hold's end it was `fallen` in 8 of 10 trials)."""
+    from sim_backend.service import LANDED_HUB_SPEED_M_S, MAX_LANDING_WAIT_S
+
+    start = State(0, 0, 0, STANDARD_LIMBS)
+    events, w = play(start, Tumble(0), frequency_hz=1.10)
+    try:
+        started, done = events
+        hold_end_s = started.t_s + 1.0 / 1.10 + GAIT.tumble.settle_s
+        assert hold_end_s + 0.05 < done.t_s < hold_end_s + MAX_LANDING_WAIT_S + 0.05
+        obs = observe_state(done.state, lattice=LATTICE, config=load_executor_config())
+        assert obs.ok and obs.state == tumble(start, 0), obs.reason
+        hub = np.asarray(done.state.base_pos_m)
+        w.run(w.targets, 10)  # 10 physics steps more: the hub stays about where it was
+        moved = np.linalg.norm(np.asarray(w.observe().base_pos_m) - hub)
+        assert moved < LANDED_HUB_SPEED_M_S * 10 * SIM.dt_s * 2
+    finally:
+        w.close()

@@ -2,11 +2,13 @@
 
 One trial = one Table II tumble (edge 0, 1, 2 in turn) from rest on an open flat floor,
 perturbed (executor.experiments.trial), at ``f_hz``; it succeeds when the robot ends in the
-planned cell with the planned up limb (executor.run.observe). Cells: 0.25-1.10 Hz in 0.05 Hz
-steps, with the pneumatic model (the limbs bend to the pressures the muscles reached: ITV,
-tube, PMA volume; docs/pneumatics.md) and without it (``limbs_follow = "command"``: the bend
-follows the command). The paper: its sim tumbled from 0.55 to 1.0 Hz, the rig from 0.65 to
-0.90 Hz (best 0.75 Hz), failing above 0.9 Hz where the PMAs and tubes cannot follow.
+planned cell with the planned up limb (executor.run.observe), judged once the robot has come
+to rest (the sim ends a segment after its settle hold and the hub's stop,
+sim_backend.service.LANDED_HUB_SPEED_M_S). Cells: 0.25-1.40 Hz in 0.05 Hz steps, with the
+pneumatic model (the limbs bend to the pressures the muscles reached: ITV, tube, PMA volume;
+docs/pneumatics.md) and without it (``limbs_follow = "command"``: the bend follows the
+command). The paper: its sim tumbled from 0.55 to 1.0 Hz, the rig from 0.65 to 0.90 Hz (best
+0.75 Hz), failing above 0.9 Hz where the PMAs and tubes cannot follow.
 """
 
 from __future__ import annotations
@@ -20,8 +22,8 @@ from executor.experiments.trial import Setup, floor_grid, segment_run
 from lattice_planner.lattice import Tumble
 
 NAME = "window"
-FULL_HZ = tuple(round(0.25 + 0.05 * k, 2) for k in range(18))  # 0.25 .. 1.10
-QUICK_HZ = tuple(round(0.25 + 0.10 * k, 2) for k in range(9))  # 0.25 .. 1.05
+FULL_HZ = tuple(round(0.25 + 0.05 * k, 2) for k in range(24))  # 0.25 .. 1.40
+QUICK_HZ = tuple(round(0.25 + 0.10 * k, 2) for k in range(11))  # 0.25 .. 1.25
 TRIALS, QUICK_TRIALS = 10, 2
 PAPER_SIM_HZ = (0.55, 1.0)
 PAPER_RIG_HZ = (0.65, 0.90)
