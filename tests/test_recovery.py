@@ -15,6 +15,8 @@ from executor.run.recovery import (
     SideLever,
     escape_plan,
     landing_stroke,
+    shifted_plan,
+    shifted_states,
     with_landing,
 )
 from lattice_planner.errors import StartBlocked
@@ -163,6 +165,54 @@ def test_a_run_that_lands_in_a_blocked_cell_escapes_and_reaches_the_goal(tmp_pat
     assert result.outcome == "reached", result
     escapes = [e for e in read_run_log(tmp_path / "run.jsonl") if e["event"] == "escape"]
     assert len(escapes) == 1 and escapes[0]["move"]["type"] == "tumble"
+
+
+def _toward(state, other, fraction):
+    """A point ``fraction`` of the way from ``state``'s centroid to ``other``'s."""
+    (x0, y0), (x1, y1) = LAT.centroid(state.cell), LAT.centroid(other.cell)
+    return (x0 + fraction * (x1 - x0), y0 + fraction * (y1 - y0))
+
+
+def test_shifted_states_are_the_translations_the_footprint_fits_nearest_first():
+    east = State(START.m + 1, START.n, START.p, START.limbs)
+    tol = 0.75 * LAT.side_m
+    got = shifted_states(LAT, START, _toward(START, east, 0.45), within_m=tol)
+    assert got[0] == east  # 0.24 m away; the snapped START itself is never offered
+    assert all(s.p == START.p and s.limbs == START.limbs and s != START for s in got)
+    dists = [math.dist(LAT.centroid(s.cell), _toward(START, east, 0.45)) for s in got]
+    assert dists == sorted(dists) and max(dists) <= tol
+    assert shifted_states(LAT, START, LAT.centroid(START.cell), within_m=tol) == []
+
+
+def test_shifted_plan_starts_from_the_free_cell_the_footprint_also_fits():
+    east = State(START.m + 1, START.n, START.p, START.limbs)
+    planner = BlockedStartPlanner(LAT, blocked_starts={START.cell})
+    kw = {"lattice": LAT, "moves": ("tumble",), "objective": "energy", "timeout_s": 1.0}
+    plan = shifted_plan(
+        planner, START, GOAL, centroid_xy_m=_toward(START, east, 0.45), within_m=0.33, **kw
+    )
+    assert plan is not None and plan.states[0] == east
+    on_cell = LAT.centroid(START.cell)
+    assert shifted_plan(planner, START, GOAL, centroid_xy_m=on_cell, within_m=0.33, **kw) is None
+
+
+def test_a_run_snapped_into_a_blocked_cell_it_half_clears_shifts_and_reaches_the_goal(tmp_path):
+    """The paths experiment's failure: a footprint 0.21 m from a cell on the map edge and 0.23 m
+    from a free one was snapped to the blocked one, whose three tumbles all leave the map."""
+    wrong = State.of(-1, 0, 1, 1, 3, 0, 2)
+    free = State(wrong.m, wrong.n + 1, wrong.p, wrong.limbs)
+    (x0, y0), (x1, y1) = LAT.centroid(wrong.cell), _toward(wrong, free, 0.45)
+    planner = BlockedStartPlanner(LAT, blocked_starts={wrong.cell})
+    fault = FakeFault("wrong_cell", state=wrong, offset_xy_m=(x1 - x0, y1 - y0))
+    fake = FakeBackend(lattice=LAT, start=START, faults={0: fault})
+    log = RunLog(tmp_path / "run.jsonl", run_id="shift")
+    result = make_runner(fake, planner=planner, log=log).run(START, GOAL, run_id="shift")
+    log.close()
+    assert result.outcome == "reached", result
+    events = read_run_log(tmp_path / "run.jsonl")
+    shifts = [e for e in events if e["event"] == "shift"]
+    assert len(shifts) == 1 and shifts[0]["to"] == list(free.as_tuple())
+    assert not [e for e in events if e["event"] == "escape"]  # no tumble was spent on it
 
 
 def test_escapes_are_bounded(tmp_path):

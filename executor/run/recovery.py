@@ -28,9 +28,14 @@ replanning.
 
 Escape. A robot that lands in a cell that the free-space rule blocks (its triangle comes within
 the inflation radius of an obstacle) has no plan under the spec, yet it is physically there.
-Rather than give up, the executor tumbles it into the free neighbour with the cheapest plan to
-the goal, then plans normally. Only the first move leaves a blocked cell; every later move
-obeys the spec.
+Rather than give up, the executor first asks whether the footprint fits another cell as well:
+a tumble lands 0.86 of the lattice step, so a robot between two cells of its parity is
+snapped to the nearer one, and that one may touch a wall its real footprint clears (the
+paths experiment's robot, 0.21 m from a cell on the map edge and 0.23 m from a free one). It
+is then taken to be in the free cell (the same limbs in the same slots: a lattice translation)
+when that cell's centroid is within the off-lattice tolerance of the measured one. Otherwise
+it tumbles into the free neighbour with the cheapest plan to the goal, then plans normally.
+Only the first move leaves a blocked cell; every later move obeys the spec.
 """
 
 from __future__ import annotations
@@ -127,6 +132,50 @@ def with_landing(gait: GaitConfig, corr: LandingCorrection) -> GaitConfig:
             t, stroke_scale=corr.stroke_scale, side_phi_rad=t.side_phi_rad * corr.side_scale
         ),
     )
+
+
+def shifted_states(
+    lattice: Lattice, state: State, centroid_xy_m: tuple[float, float], *, within_m: float
+) -> list[State]:
+    """``state`` moved by a lattice translation (its parity, the limbs in the same slots) to
+    each other cell whose centroid lies within ``within_m`` of the measured footprint centroid,
+    nearest first."""
+    x, y = centroid_xy_m
+    found = []
+    for dm in (-2, -1, 0, 1, 2):
+        for dn in (-2, -1, 0, 1, 2):
+            if dm == dn == 0:
+                continue
+            cell = (state.m + dm, state.n + dn, state.p)
+            cx, cy = lattice.centroid(cell)
+            d = math.hypot(cx - x, cy - y)
+            if d <= within_m:
+                found.append((d, dataclasses.replace(state, m=cell[0], n=cell[1])))
+    return [s for _, s in sorted(found, key=lambda item: item[0])]
+
+
+def shifted_plan(
+    planner: PlannerPort,
+    state: State,
+    goal: Goal,
+    *,
+    lattice: Lattice,
+    centroid_xy_m: tuple[float, float],
+    within_m: float,
+    moves: tuple[str, ...],
+    objective: str,
+    timeout_s: float,
+) -> Plan | None:
+    """A plan from the nearest other cell the measured footprint fits as well (see the module's
+    Escape); None if no such cell has one."""
+    for shifted in shifted_states(lattice, state, centroid_xy_m, within_m=within_m):
+        try:
+            return planner.plan(
+                shifted, goal, moves=moves, objective=objective, timeout_s=timeout_s
+            )
+        except NoPlan:
+            continue
+    return None
 
 
 def escape_plan(

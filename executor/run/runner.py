@@ -26,7 +26,13 @@ from executor.run.figures import RunFigures
 from executor.run.log import NullLog, RunLog
 from executor.run.observe import Observation, observe_state
 from executor.run.ports import BackendPort, PlannerPort, SegmentOutcome
-from executor.run.recovery import SideLever, escape_plan, landing_stroke, with_landing
+from executor.run.recovery import (
+    SideLever,
+    escape_plan,
+    landing_stroke,
+    shifted_plan,
+    with_landing,
+)
 from executor.wire import protocol
 from lattice_planner.costs import CRAWL, PIVOT, TUMBLE, CostRates, move_costs
 from lattice_planner.errors import BadInput, GoalBlocked, StartBlocked, TumbleError
@@ -390,6 +396,9 @@ class Runner:
             or run.escapes >= ex.max_escapes
         ):
             return None
+        plan = self._shift(run, exc)
+        if plan is not None:
+            return plan
         plan = escape_plan(
             self.planner,
             run.state,
@@ -403,6 +412,30 @@ class Runner:
             self.log.event(
                 "escape", state=run.state, move=plan.moves[0].to_json(), reason=exc.message
             )
+        return plan
+
+    def _shift(self, run: _Run, exc: TumbleError) -> Plan | None:
+        """A plan from another cell the robot's measured footprint fits within the off-lattice
+        tolerance (executor.run.recovery); the run's state moves there. None if there is none."""
+        obs = run.last_obs
+        if obs is None or not obs.centroid_xy_m or run.lattice is None:
+            return None
+        ex = self.config.executor
+        plan = shifted_plan(
+            self.planner,
+            run.state,
+            run.goal,
+            lattice=run.lattice,
+            centroid_xy_m=obs.centroid_xy_m,
+            within_m=ex.off_lattice_fraction * run.lattice.side_m,
+            moves=self.config.moves,
+            objective=self.config.objective,
+            timeout_s=ex.plan_timeout_s,
+        )
+        if plan is not None:
+            run.escapes += 1
+            self.log.event("shift", state=run.state, to=plan.states[0], reason=exc.message)
+            run.state = plan.states[0]
         return plan
 
     def _gait_for(self, run: _Run, start: State, move: Any, lattice: Lattice) -> GaitConfig:

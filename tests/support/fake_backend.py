@@ -35,6 +35,7 @@ class FakeFault:
     kind: FaultKind
     state: State | None = None  # wrong_cell: where the robot lands
     reason: str = ""
+    offset_xy_m: tuple[float, float] = (0.0, 0.0)  # wrong_cell: its tips moved by this
 
     def __post_init__(self) -> None:
         if self.kind == "wrong_cell" and self.state is None:
@@ -116,6 +117,7 @@ class FakeBackend:
         if fault is not None and fault.kind == "wrong_cell":
             assert fault.state is not None
             self._tips = rest_tips(fault.state, self.lattice)
+            self._tips[:, :2] += np.asarray(fault.offset_xy_m, dtype=float)
         else:
             self._tips = self._land(segment)
         report = self._report(segment.segment_id)
