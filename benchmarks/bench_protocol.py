@@ -216,11 +216,8 @@ def wait_until(pred: Callable[[], Any], timeout_s: float, what: str) -> Any:
 # --------------------------------------------------------------------------- 2. round trips
 
 
-def bench_rtt(n: int, tmp: Path) -> list[dict[str, Any]]:
-    from executor.wire.link import Link
-
-    print(f"rtt: goal / plan queries to tumble serve in another process, n={n}", flush=True)
-    ep = free_endpoint()
+def spawn_stack(tmp: Path, ep: str) -> tuple[subprocess.Popen, subprocess.Popen]:
+    """``tumble serve`` on a small map and a minimal backend, both listening at ``ep``."""
     (tmp / "map.yaml").write_text(SMALL_MAP, encoding="utf-8")
     serve = spawn(
         [
@@ -249,7 +246,64 @@ def bench_rtt(n: int, tmp: Path) -> list[dict[str, Any]]:
         ],
         tmp / "backend.log",
     )
-    rows: list[dict[str, Any]] = []
+    return serve, backend
+
+
+def plan_rows(link: Any, n: int) -> list[dict[str, Any]]:
+    """Plan queries: the round trip, the planner's own search time and the difference."""
+    plan_req = P.encode(P.PlanRequest(x_m=1.5, y_m=1.4))
+    rtt, search, overhead = [], [], []
+    for i in range(n + 50):
+        t0 = time.perf_counter()
+        raw = link.query(link.keys.plan, plan_req, timeout_s=5.0)
+        dt = (time.perf_counter() - t0) * 1e3
+        s_ms = 1e3 * (json.loads(raw)["stats"]["search_s"])
+        if i >= 50:
+            rtt.append(dt)
+            search.append(s_ms)
+            overhead.append(dt - s_ms)
+    return [
+        summary("plan round trip", rtt),
+        summary("plan search time (reported by the planner)", search),
+        summary("plan overhead = round trip - search", overhead),
+    ]
+
+
+def goal_rows(link: Any, n: int) -> list[dict[str, Any]]:
+    """Goals in the robot's own cell: the whole goal path (checks, state, plan, run start), no
+    motion; each waits for its result before the next."""
+    done = threading.Event()
+    link.subscribe(link.keys.result, P.Result, lambda _r: done.set())
+    time.sleep(0.2)
+    goal_req = P.encode(P.GoalRequest(x_m=0.7, y_m=0.7))
+    plan_same = P.encode(P.PlanRequest(x_m=0.7, y_m=0.7))
+    g_rtt, g_search = [], []
+    for i in range(n + 20):
+        done.clear()
+        raw = link.query(link.keys.plan, plan_same, timeout_s=5.0)
+        s_ms = 1e3 * json.loads(raw)["stats"]["search_s"]
+        t0 = time.perf_counter()
+        reply = P.decode(link.query(link.keys.goal, goal_req, timeout_s=5.0), P.GoalReply)
+        dt = (time.perf_counter() - t0) * 1e3
+        if not reply.ok:
+            raise SystemExit(f"bench_protocol: goal refused: {reply.error}")
+        done.wait(5.0)
+        if i >= 20:
+            g_rtt.append(dt)
+            g_search.append(s_ms)
+    med_search = statistics.median(g_search)
+    return [
+        summary("goal round trip (0-move goal)", g_rtt),
+        summary("goal overhead = round trip - median search", [v - med_search for v in g_rtt]),
+    ]
+
+
+def bench_rtt(n: int, tmp: Path) -> list[dict[str, Any]]:
+    from executor.wire.link import Link
+
+    print(f"rtt: goal / plan queries to tumble serve in another process, n={n}", flush=True)
+    ep = free_endpoint()
+    serve, backend = spawn_stack(tmp, ep)
     link = None
     try:
         wait_until(
@@ -257,66 +311,12 @@ def bench_rtt(n: int, tmp: Path) -> list[dict[str, Any]]:
         )
         link = Link(robot="r1", role="bench", connect=[ep], token=False, wait_s=10.0)
         wait_until(lambda: link.alive("minimal"), 10.0, "the minimal backend")
-        plan_req = P.encode(P.PlanRequest(x_m=1.5, y_m=1.4))
-        rtt = []
-        search = []
-        overhead = []
-        for i in range(n + 50):
-            t0 = time.perf_counter()
-            raw = link.query(link.keys.plan, plan_req, timeout_s=5.0)
-            dt = (time.perf_counter() - t0) * 1e3
-            doc = json.loads(raw)
-            s_ms = 1e3 * (doc["stats"]["search_s"])
-            if i >= 50:
-                rtt.append(dt)
-                search.append(s_ms)
-                overhead.append(dt - s_ms)
-        rows.append(summary("plan round trip", rtt))
-        rows.append(summary("plan search time (reported by the planner)", search))
-        rows.append(summary("plan overhead = round trip - search", overhead))
-        results: list[P.Result] = []
-        done = threading.Event()
-
-        def on_result(r: P.Result) -> None:
-            results.append(r)
-            done.set()
-
-        link.subscribe(link.keys.result, P.Result, on_result)
-        time.sleep(0.2)
-        # a goal in the robot's own cell: the whole goal path (checks, state, plan, run start),
-        # no motion
-        goal_req = P.encode(P.GoalRequest(x_m=0.7, y_m=0.7))
-        plan_same = P.encode(P.PlanRequest(x_m=0.7, y_m=0.7))
-        g_rtt = []
-        g_search = []
-        for i in range(n + 20):
-            done.clear()
-            s_ms = (
-                1e3
-                * json.loads(link.query(link.keys.plan, plan_same, timeout_s=5.0))["stats"][
-                    "search_s"
-                ]
-            )
-            t0 = time.perf_counter()
-            reply = P.decode(link.query(link.keys.goal, goal_req, timeout_s=5.0), P.GoalReply)
-            dt = (time.perf_counter() - t0) * 1e3
-            if not reply.ok:
-                raise SystemExit(f"bench_protocol: goal refused: {reply.error}")
-            done.wait(5.0)
-            if i >= 20:
-                g_rtt.append(dt)
-                g_search.append(s_ms)
-        med_search = statistics.median(g_search)
-        rows.append(summary("goal round trip (0-move goal)", g_rtt))
-        rows.append(
-            summary("goal overhead = round trip - median search", [v - med_search for v in g_rtt])
-        )
+        return plan_rows(link, n) + goal_rows(link, n)
     finally:
         if link is not None:
             link.close()
         stop(backend)
         stop(serve)
-    return rows
 
 
 # --------------------------------------------------------------------------- 3. streams

@@ -631,6 +631,14 @@ class BulletWorld:
         return out
 
     def contacts(self) -> tuple[bool, ...]:
+        """Whether each limb's tip touches the environment: a contact point of the last step
+        within ``contact_distance_m``, or the floor / ground surface within that distance.
+
+        The second test is geometry (closest points), not Bullet's contact cache: on a relief
+        heightfield the cache missed tips resting on the ground in 38 % of the state reports
+        of a pebbles run (527 of 1400; the tips 0-4 mm from the surface), and runs ended
+        ``fallen`` with the robot standing on its three tips.
+        """
         touch = [False] * N_LIMBS
         lim = self.sim.contact_distance_m
         for cp in self.bc.getContactPoints(bodyA=self.body):
@@ -638,6 +646,12 @@ class BulletWorld:
                 limb = self.tip_limb.get(cp[3])
                 if limb is not None:
                     touch[limb] = True
+        surfaces = [b for b in (self.floor, self.ground_body) if b is not None]
+        for limb, link in enumerate(self.tip_links):
+            if not touch[limb]:
+                touch[limb] = any(
+                    self.bc.getClosestPoints(self.body, b, lim, linkIndexA=link) for b in surfaces
+                )
         return tuple(touch)
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
