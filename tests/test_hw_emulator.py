@@ -13,41 +13,14 @@ import msgspec
 import numpy as np
 import pytest
 
-from executor.motion.config import load_gait
 from executor.robot.pneumatic import PneumaticConfig, segment_energy
 from executor.wire.backend import SegmentRefused
 from hw_backend import emulator as E
 from hw_backend.player import prepare
 from hw_backend.rig import RigConfig
-from support.hw import ROBOT, Rig, make_segment
+from support.hw import ROBOT, Rig, make_segment, plan_segments
 
 CEILING_V = 3.0 / 0.9
-
-
-def plan_segments():
-    """A four-move plan (tumble, pivot, crawl, tumble) from the executor's own segment builder."""
-    from executor.motion.segments import build_segment
-    from lattice_planner.lattice import Lattice, State, successors
-
-    gait = load_gait()
-    lattice = Lattice(side_m=0.426)
-    state = State.of(0, 0, 0, 1, 0, 2, 3)
-    segs = []
-    for kind in ("tumble", "pivot", "crawl", "tumble"):
-        move, nxt = next((m, n) for m, n in successors(state) if m.type == kind)
-        segs.append(
-            build_segment(
-                run_id="plan",
-                index=len(segs),
-                start=state,
-                move=move,
-                lattice=lattice,
-                robot=ROBOT,
-                gait=gait,
-            )
-        )
-        state = nxt
-    return segs
 
 
 def play(r: Rig, seg, extra_s: float = 0.5):

@@ -93,6 +93,34 @@ def make_segment(
     )
 
 
+def plan_segments(lattice_side_m: float = 0.426) -> list[Segment]:
+    """A four-move plan (tumble, pivot, crawl, tumble) from the executor's own segment builder,
+    with the robot file's gaits."""
+    from executor.motion.config import load_gait
+    from executor.motion.segments import build_segment
+    from lattice_planner.lattice import Lattice, State, successors
+
+    gait = load_gait()
+    lattice = Lattice(side_m=lattice_side_m)
+    state = State.of(0, 0, 0, 1, 0, 2, 3)
+    segs = []
+    for kind in ("tumble", "pivot", "crawl", "tumble"):
+        move, nxt = next((m, n) for m, n in successors(state) if m.type == kind)
+        segs.append(
+            build_segment(
+                run_id="plan",
+                index=len(segs),
+                start=state,
+                move=move,
+                lattice=lattice,
+                robot=ROBOT,
+                gait=gait,
+            )
+        )
+        state = nxt
+    return segs
+
+
 class Rig:
     """An emulated rig on a fake clock: emulator + governor + player.
 
