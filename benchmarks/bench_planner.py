@@ -192,61 +192,62 @@ def bench(name: str, res: float) -> dict:
     )
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="skip brc202d at 1.0 m per cell")
-    args = parser.parse_args()
-    cases = CASES[:3] if args.quick else CASES
-    cols = (
-        "map",
-        "m/cell",
-        "cells",
-        "states",
-        "free-space s",
-        "search s",
-        "engine",
-        "A* s",
-        "A* expansions",
-        "moves",
-        "replan ms",
-        "next move ms",
-        "networkx s",
-        "speed-up",
-        "nx 12-orient s",
-        "same cost",
-        "tumble plan s",
-        "peak RSS MB",
+COLUMNS = (
+    "map",
+    "m/cell",
+    "cells",
+    "states",
+    "free-space s",
+    "search s",
+    "engine",
+    "A* s",
+    "A* expansions",
+    "moves",
+    "replan ms",
+    "next move ms",
+    "networkx s",
+    "speed-up",
+    "nx 12-orient s",
+    "same cost",
+    "tumble plan s",
+    "peak RSS MB",
+)
+
+
+def table_row(r: dict) -> tuple[str, ...]:
+    """One map's figures as the table's cells (COLUMNS)."""
+    return (
+        r["map"],
+        f"{r['res']:.1f}",
+        f"{r['cells']:,}",
+        f"{r['states']:,}",
+        f"{r['fs_s']:.3f}",
+        f"{r['search_s']:.3f}",
+        r["engine"],
+        f"{r['astar_s']:.3f}",
+        f"{r['exp']:,}",
+        f"{r['moves']:,}",
+        f"{r['replan_ms']:.1f}",
+        f"{r['next_ms']:.2f}",
+        f"{r['nx_s']:.2f}",
+        f"{r['speedup']:.0f}x",
+        "-" if r["full_s"] != r["full_s"] else f"{r['full_s']:.2f}",
+        "yes" if r["same"] else "NO",
+        f"{r['wall_s']:.2f}",
+        f"{r['rss_mb']:.0f}",
     )
-    rows = []
-    for name, res in cases:
-        r = bench(name, res)
-        rows.append(
-            (
-                r["map"],
-                f"{r['res']:.1f}",
-                f"{r['cells']:,}",
-                f"{r['states']:,}",
-                f"{r['fs_s']:.3f}",
-                f"{r['search_s']:.3f}",
-                r["engine"],
-                f"{r['astar_s']:.3f}",
-                f"{r['exp']:,}",
-                f"{r['moves']:,}",
-                f"{r['replan_ms']:.1f}",
-                f"{r['next_ms']:.2f}",
-                f"{r['nx_s']:.2f}",
-                f"{r['speedup']:.0f}x",
-                "-" if r["full_s"] != r["full_s"] else f"{r['full_s']:.2f}",
-                "yes" if r["same"] else "NO",
-                f"{r['wall_s']:.2f}",
-                f"{r['rss_mb']:.0f}",
-            )
-        )
-    widths = [max(len(c), *(len(row[i]) for row in rows)) for i, c in enumerate(cols)]
-    print(" | ".join(c.rjust(w) for c, w in zip(cols, widths, strict=True)))
+
+
+def print_table(rows: list[tuple[str, ...]]) -> None:
+    widths = [max(len(c), *(len(row[i]) for row in rows)) for i, c in enumerate(COLUMNS)]
+    print(" | ".join(c.rjust(w) for c, w in zip(COLUMNS, widths, strict=True)))
     print("-+-".join("-" * w for w in widths))
     for row in rows:
         print(" | ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)))
+
+
+def print_startup() -> None:
+    """The CLI's start-up alone, ``tumble plan --help``: wall time and peak RSS."""
     exe = str(Path(sys.executable).with_name("tumble"))
     out = subprocess.run(
         [sys.executable, "-c", _TIMER, exe, "plan", "--help"],
@@ -258,6 +259,15 @@ def main() -> None:
         f"(start-up alone, `tumble plan --help`: {float(out[1]):.2f} s, "
         f"{int(out[2]) / 1024:.0f} MB)"
     )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="skip brc202d at 1.0 m per cell")
+    args = parser.parse_args()
+    cases = CASES[:3] if args.quick else CASES
+    print_table([table_row(bench(name, res)) for name, res in cases])
+    print_startup()
 
 
 if __name__ == "__main__":

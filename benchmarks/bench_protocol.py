@@ -371,27 +371,10 @@ def streamer(endpoint: str, seconds: float, rate_hz: float, segments: bool, sent
     return 0
 
 
-def bench_stream(
-    seconds: float, tmp: Path, *, segments: bool, rate_hz: float = 100.0
-) -> list[dict[str, Any]]:
-    from executor.wire.link import Link
-
-    what = f"{rate_hz:g} Hz RobotState" + (
-        f" + {rate_hz:g} Hz Segment ({len(P.encode(real_segment()))} B)" if segments else ""
-    )
-    print(f"stream: {what} from another process for {seconds:g} s", flush=True)
-    ep = free_endpoint()
-    link = Link(robot="bench", role="executor", listen=[ep], wait_s=0)
-    states: dict[int, tuple[float, float]] = {}  # seq -> (scheduled, arrived)
-    segs: dict[int, float] = {}  # index -> arrived
-    link.subscribe(
-        link.keys.state,
-        P.RobotState,
-        lambda m: states.__setitem__(m.seq, (m.t_s, time.monotonic())),
-    )
-    link.subscribe(
-        link.keys.segment, P.Segment, lambda m: segs.__setitem__(m.index, time.monotonic())
-    )
+def run_streamer(
+    ep: str, tmp: Path, *, seconds: float, rate_hz: float, segments: bool
+) -> dict[int, tuple[float, float]]:
+    """The streamer process against ``ep`` until it ends; seq -> (state sent, segment sent)."""
     sent_path = tmp / "sent.json"
     proc = spawn(
         [
@@ -411,9 +394,18 @@ def bench_stream(
         proc.wait(seconds + 30.0)
     finally:
         stop(proc)
-        link.close()
-    sent = {k: (ts, tg) for k, ts, tg in json.loads(sent_path.read_text())}
-    expected = len(sent)
+    return {k: (ts, tg) for k, ts, tg in json.loads(sent_path.read_text())}
+
+
+def stream_rows(
+    states: dict[int, tuple[float, float]],
+    segs: dict[int, float],
+    sent: dict[int, tuple[float, float]],
+    *,
+    segments: bool,
+    rate_hz: float,
+) -> list[dict[str, Any]]:
+    """Lateness (against the schedule) and transit (against the send) of what arrived."""
     tag = "state+segment" if segments else "state only"
     rows = [
         summary(
@@ -440,6 +432,36 @@ def bench_stream(
                 [(arr - sent[k][1]) * 1e3 for k, arr in segs.items() if k in sent],
             )
         )
+    return rows
+
+
+def bench_stream(
+    seconds: float, tmp: Path, *, segments: bool, rate_hz: float = 100.0
+) -> list[dict[str, Any]]:
+    from executor.wire.link import Link
+
+    what = f"{rate_hz:g} Hz RobotState" + (
+        f" + {rate_hz:g} Hz Segment ({len(P.encode(real_segment()))} B)" if segments else ""
+    )
+    print(f"stream: {what} from another process for {seconds:g} s", flush=True)
+    ep = free_endpoint()
+    link = Link(robot="bench", role="executor", listen=[ep], wait_s=0)
+    states: dict[int, tuple[float, float]] = {}  # seq -> (scheduled, arrived)
+    segs: dict[int, float] = {}  # index -> arrived
+    link.subscribe(
+        link.keys.state,
+        P.RobotState,
+        lambda m: states.__setitem__(m.seq, (m.t_s, time.monotonic())),
+    )
+    link.subscribe(
+        link.keys.segment, P.Segment, lambda m: segs.__setitem__(m.index, time.monotonic())
+    )
+    try:
+        sent = run_streamer(ep, tmp, seconds=seconds, rate_hz=rate_hz, segments=segments)
+    finally:
+        link.close()
+    expected = len(sent)
+    rows = stream_rows(states, segs, sent, segments=segments, rate_hz=rate_hz)
     lost = expected - len(states)
     print(
         f"  received {len(states)}/{expected} states"

@@ -69,6 +69,36 @@ def play(move, *, rng, robot, sim, gait, lattice, exe) -> dict:
     return out
 
 
+def gait_of(args: argparse.Namespace) -> GaitConfig:
+    """The robot file's gaits with the command line's cycle overrides."""
+    gait = load_gait()
+    if args.pivot_cycles is not None:
+        gait = replace(gait, pivot=replace(gait.pivot, cycles=args.pivot_cycles))
+    if args.crawl_cycles is not None:
+        gait = replace(gait, crawl=replace(gait.crawl, cycles_per_step=args.crawl_cycles))
+    return gait
+
+
+def move_row(name: str, rows: list[dict]) -> str:
+    """One move's trials as a table row."""
+    ok = sum(r["ok"] for r in rows)
+    err = np.array([r.get("err_m", np.nan) for r in rows])
+    drift = np.array([r.get("drift_m", np.nan) for r in rows])
+    yaw = np.array([r.get("yaw_res_deg", np.nan) for r in rows])
+    turn = np.array([r.get("turn_deg", np.nan) for r in rows])
+    along = np.array([r.get("along_m", np.nan) for r in rows])
+    bad = sorted({str(r["got"]) for r in rows if not r["ok"]})
+    along_mean = np.nanmean(along) if np.isfinite(along).any() else float("nan")
+    return (
+        f"| {name} | {ok}/{len(rows)} | {np.nanmean(err):.3f} (max {np.nanmax(err):.3f}) | "
+        f"{np.nanmean(drift):.3f} | {along_mean:.3f} | "
+        f"{np.nanmean(turn):+.1f} +- {np.nanstd(turn):.1f} | "
+        f"{np.nanmean(yaw):+.1f} +- {np.nanstd(yaw):.1f} | "
+        f"{rows[0]['seconds']:.1f} | "
+        f"{np.mean([r['wall'] for r in rows]):.1f} |" + (f" got {', '.join(bad)}" if bad else "")
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--trials", type=int, default=3)
@@ -79,22 +109,8 @@ def main() -> None:
     )
     ap.add_argument("--only", choices=("pivot", "crawl"), default=None)
     args = ap.parse_args()
-    robot = load_robot()
-    sim = load_sim_config()
-    gait = load_gait()
-    exe = load_executor_config()
-    if args.pivot_cycles is not None:
-        gait = GaitConfig(
-            tumble=gait.tumble,
-            pivot=replace(gait.pivot, cycles=args.pivot_cycles),
-            crawl=gait.crawl,
-        )
-    if args.crawl_cycles is not None:
-        gait = GaitConfig(
-            tumble=gait.tumble,
-            pivot=gait.pivot,
-            crawl=replace(gait.crawl, cycles_per_step=args.crawl_cycles),
-        )
+    robot, sim, exe = load_robot(), load_sim_config(), load_executor_config()
+    gait = gait_of(args)
     lattice = planner_config().lattice
     rng = np.random.default_rng(args.seed)
     moves = [] if args.only == "crawl" else [("pivot +1", Pivot(1)), ("pivot -1", Pivot(-1))]
@@ -116,24 +132,7 @@ def main() -> None:
             play(move, rng=rng, robot=robot, sim=sim, gait=gait, lattice=lattice, exe=exe)
             for _ in range(args.trials)
         ]
-        ok = sum(r["ok"] for r in rows)
-        err = np.array([r.get("err_m", np.nan) for r in rows])
-        drift = np.array([r.get("drift_m", np.nan) for r in rows])
-        yaw = np.array([r.get("yaw_res_deg", np.nan) for r in rows])
-        turn = np.array([r.get("turn_deg", np.nan) for r in rows])
-        along = np.array([r.get("along_m", np.nan) for r in rows])
-        bad = sorted({str(r["got"]) for r in rows if not r["ok"]})
-        along_mean = np.nanmean(along) if np.isfinite(along).any() else float("nan")
-        print(
-            f"| {name} | {ok}/{len(rows)} | {np.nanmean(err):.3f} (max {np.nanmax(err):.3f}) | "
-            f"{np.nanmean(drift):.3f} | {along_mean:.3f} | "
-            f"{np.nanmean(turn):+.1f} +- {np.nanstd(turn):.1f} | "
-            f"{np.nanmean(yaw):+.1f} +- {np.nanstd(yaw):.1f} | "
-            f"{rows[0]['seconds']:.1f} | "
-            f"{np.mean([r['wall'] for r in rows]):.1f} |"
-            + (f" got {', '.join(bad)}" if bad else ""),
-            flush=True,
-        )
+        print(move_row(name, rows), flush=True)
 
 
 if __name__ == "__main__":

@@ -123,151 +123,182 @@ def move_name(move) -> str:
     return f"pivot {move.dir:+d}" if isinstance(move, Pivot) else f"crawl to {list(move.to)}"
 
 
-def main() -> Path:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=OUT, help=f"PNG to write (default {OUT})")
-    args = ap.parse_args()
-    wall0 = time.perf_counter()
-    cfg = planner_config(None)  # [lattice] and inflation of the packaged robot file
-    lattice = cfg.lattice
-    map_path = default_map_path()
-    grid = load_map(map_path)
-    spec = world_from_map(map_path, config=cfg)
-    robot, gait, exe, sim = load_robot(), load_gait(), load_executor_config(), load_sim_config()
-    planner = Planner.from_config(grid, cfg)
-    goal = Goal(*grid.goal_xy_m)
+def load_font():
     try:
-        font = ImageFont.load_default(size=13)
-    except (
-        TypeError,
-        ImportError,
-        OSError,
-    ):  # Pillow < 10.1 or without FreeType: the small bitmap font
-        font = ImageFont.load_default()
-    panels: list[Image.Image] = []
-    log: list[str] = []
-    on_plan = 0
-    world = BulletWorld(robot=robot, sim=sim, world=spec)
-    try:
-        world.spawn_from_world()
-        events: list = []
-        svc = SimService(
-            world=world,
+        return ImageFont.load_default(size=13)
+    except (TypeError, ImportError, OSError):  # Pillow < 10.1 or without FreeType: bitmap font
+        return ImageFont.load_default()
+
+
+class PictureRun:
+    """The closed-loop run the picture shows: the world, the planner and the panels so far."""
+
+    def __init__(self, font) -> None:
+        self.cfg = planner_config(None)  # [lattice] and inflation of the packaged robot file
+        self.lattice = self.cfg.lattice
+        map_path = default_map_path()
+        self.grid = load_map(map_path)
+        spec = world_from_map(map_path, config=self.cfg)
+        self.robot, self.gait = load_robot(), load_gait()
+        self.exe, sim = load_executor_config(), load_sim_config()
+        self.planner = Planner.from_config(self.grid, self.cfg)
+        self.goal = Goal(*self.grid.goal_xy_m)
+        self.font = font
+        self.panels: list[Image.Image] = []
+        self.log: list[str] = []
+        self.on_plan = 0
+        self.world = BulletWorld(robot=self.robot, sim=sim, world=spec)
+        self.world.spawn_from_world()
+        self.events: list = []
+        self.svc = SimService(
+            world=self.world,
             robot_name="r1",
-            publish=lambda key, msg: events.append(msg) if key.endswith("/event") else None,
+            publish=lambda key, msg: self.events.append(msg) if key.endswith("/event") else None,
         )
-        t_run0 = world.t_s
-        obs = observe_state(svc.state(), lattice=lattice, config=exe)
-        if not obs.ok:
-            raise SystemExit(f"the spawned robot is not on the lattice: {obs.status} {obs.reason}")
-        state = obs.state
-        visited = [state.cell]
+        self.t_run0 = self.world.t_s
+        self.obs = observe_state(self.svc.state(), lattice=self.lattice, config=self.exe)
+        if not self.obs.ok:
+            raise SystemExit(
+                f"the spawned robot is not on the lattice: {self.obs.status} {self.obs.reason}"
+            )
+        self.state = self.obs.state
+        self.visited = [self.state.cell]
+        self.plan = self.planner.plan(self.state, self.goal)
 
-        def snap(text: str, plan) -> None:
-            rgb, ids = world.render_rgb(
-                width=PANEL_W,
-                height=PANEL_H,
-                eye_m=EYE_M,
-                target_m=TARGET_M,
-                fov_deg=FOV_DEG,
-                floor_rgba=FLOOR_RGBA,
-                with_ids=True,
-            )
-            img = floor_overlay(
-                rgb,
-                ids,
-                world.floor,
-                lattice,
-                visited=visited,
-                ahead=[s.cell for s in plan.states[1:]],
-            )
-            label(img, f"{len(panels) + 1}   t = {world.t_s - t_run0:.2f} s   {text}", font)
-            panels.append(img)
+    def snap(self, text: str) -> None:
+        """A panel of the world now, the floor painted, labelled with ``text``."""
+        rgb, ids = self.world.render_rgb(
+            width=PANEL_W,
+            height=PANEL_H,
+            eye_m=EYE_M,
+            target_m=TARGET_M,
+            fov_deg=FOV_DEG,
+            floor_rgba=FLOOR_RGBA,
+            with_ids=True,
+        )
+        img = floor_overlay(
+            rgb,
+            ids,
+            self.world.floor,
+            self.lattice,
+            visited=self.visited,
+            ahead=[s.cell for s in self.plan.states[1:]],
+        )
+        t = self.world.t_s - self.t_run0
+        label(img, f"{len(self.panels) + 1}   t = {t:.2f} s   {text}", self.font)
+        self.panels.append(img)
 
-        plan = planner.plan(state, goal)
-        if (-1, None) in FRAMES:
-            snap(f"start {list(state.as_tuple())}, {len(plan.moves)} moves planned", plan)
-        for i in range(MOVES):
-            move = plan.moves[0]
-            g = gait
-            if isinstance(move, Tumble):  # the executor's closed-loop landing stroke
-                corr = landing_stroke(
-                    gait=gait,
-                    obs=obs,
-                    start=state,
-                    edge=move.edge,
-                    lattice=lattice,
-                    gain=exe.landing_gain,
-                    band=exe.landing_band,
-                )
-                g = with_stroke(gait, corr.stroke_scale) if corr is not None else gait
-            seg = build_segment(
-                run_id="picture",
-                index=i,
-                start=state,
-                move=move,
-                lattice=lattice,
-                robot=robot,
-                gait=g,
+    def segment_for(self, i: int, move):
+        """Move ``i`` as the executor would build it (with the closed-loop landing stroke)."""
+        g = self.gait
+        if isinstance(move, Tumble):
+            corr = landing_stroke(
+                gait=self.gait,
+                obs=self.obs,
+                start=self.state,
+                edge=move.edge,
+                lattice=self.lattice,
+                gain=self.exe.landing_gain,
+                band=self.exe.landing_band,
             )
-            due = sorted(f for k, f in FRAMES if k == i and f is not None)
-            n_events = len(events)
-            svc.handle("segment", P.encode(seg))
-            t_seg = world.t_s
-            while svc.player.busy:
-                svc.play_step()
-                if due and world.t_s - t_seg >= due[0] * seg.duration_s:
-                    snap(f"move {i + 1}: {move_name(move)}, {world.t_s - t_seg:.2f} s in", plan)
-                    due.pop(0)
-            last = events[-1] if len(events) > n_events else None
-            if last is None or last.kind != "segment_done":
-                raise SystemExit(
-                    f"move {i + 1}: the sim answered {last.kind if last else 'nothing'}"
-                )
-            obs = observe_state(last.state, lattice=lattice, config=exe)
-            planned = apply(state, move)
-            if not obs.ok:
-                raise SystemExit(f"move {i + 1}: observed {obs.status}: {obs.reason}")
-            on_plan += obs.state == planned
-            state = obs.state
-            visited.append(state.cell)
-            log.append(
-                f"move {i + 1}: {move_name(move)}, planned {list(planned.as_tuple())}, observed "
-                f"{list(state.as_tuple())}, t = {world.t_s - t_run0:.2f} s"
-            )
-            plan = planner.plan(state, goal)  # closed loop: replan from the observed state
-            if (i, None) in FRAMES:
-                snap(f"move {i + 1} landed: {list(state.as_tuple())}", plan)
-        sim_s = world.t_s - t_run0
-    finally:
-        world.close()
+            g = with_stroke(self.gait, corr.stroke_scale) if corr is not None else self.gait
+        return build_segment(
+            run_id="picture",
+            index=i,
+            start=self.state,
+            move=move,
+            lattice=self.lattice,
+            robot=self.robot,
+            gait=g,
+        )
+
+    def play(self, i: int) -> None:
+        """Play the plan's first move (panels at its due fractions), observe, replan."""
+        move = self.plan.moves[0]
+        seg = self.segment_for(i, move)
+        due = sorted(f for k, f in FRAMES if k == i and f is not None)
+        n_events = len(self.events)
+        self.svc.handle("segment", P.encode(seg))
+        t_seg = self.world.t_s
+        while self.svc.player.busy:
+            self.svc.play_step()
+            if due and self.world.t_s - t_seg >= due[0] * seg.duration_s:
+                self.snap(f"move {i + 1}: {move_name(move)}, {self.world.t_s - t_seg:.2f} s in")
+                due.pop(0)
+        self.observe(i, move, self.events[-1] if len(self.events) > n_events else None)
+
+    def observe(self, i: int, move, last) -> None:
+        if last is None or last.kind != "segment_done":
+            raise SystemExit(f"move {i + 1}: the sim answered {last.kind if last else 'nothing'}")
+        self.obs = observe_state(last.state, lattice=self.lattice, config=self.exe)
+        planned = apply(self.state, move)
+        if not self.obs.ok:
+            raise SystemExit(f"move {i + 1}: observed {self.obs.status}: {self.obs.reason}")
+        self.on_plan += self.obs.state == planned
+        self.state = self.obs.state
+        self.visited.append(self.state.cell)
+        self.log.append(
+            f"move {i + 1}: {move_name(move)}, planned {list(planned.as_tuple())}, observed "
+            f"{list(self.state.as_tuple())}, t = {self.world.t_s - self.t_run0:.2f} s"
+        )
+        self.plan = self.planner.plan(self.state, self.goal)  # closed loop: replan
+
+    def run(self) -> float:
+        """The start panel, MOVES moves with their panels; the sim time of the run."""
+        try:
+            if (-1, None) in FRAMES:
+                s = self.state
+                self.snap(f"start {list(s.as_tuple())}, {len(self.plan.moves)} moves planned")
+            for i in range(MOVES):
+                self.play(i)
+                if (i, None) in FRAMES:
+                    self.snap(f"move {i + 1} landed: {list(self.state.as_tuple())}")
+            return self.world.t_s - self.t_run0
+        finally:
+            self.world.close()
+
+
+def contact_sheet(run: PictureRun, *, sim_s: float) -> Image.Image:
+    """The panels three a row, with the caption strip below."""
     cols = 3
-    rows = (len(panels) + cols - 1) // cols
+    rows = (len(run.panels) + cols - 1) // cols
     sheet = Image.new("RGB", (cols * PANEL_W, rows * PANEL_H + STRIP_H), (255, 255, 255))
-    for k, img in enumerate(panels):
+    for k, img in enumerate(run.panels):
         sheet.paste(img, ((k % cols) * PANEL_W, (k // cols) * PANEL_H))
     d = ImageDraw.Draw(sheet)
     for k in range(1, cols):
         d.line((k * PANEL_W, 0, k * PANEL_W, rows * PANEL_H), fill=(255, 255, 255), width=2)
     for k in range(1, rows):
         d.line((0, k * PANEL_H, cols * PANEL_W, k * PANEL_H), fill=(255, 255, 255), width=2)
-    sx, sy = lattice.centroid(visited[0])
+    sx, sy = run.lattice.centroid(run.visited[0])
+    goal = run.goal
     lines = [
         f"A real PyBullet run (TinyRenderer, headless) in the default room: start cell at "
         f"({sx:.2f}, {sy:.2f}) m, goal ({goal.x_m:.1f}, {goal.y_m:.1f}) m; closed loop: plan, "
         f"play one move, observe, replan.",
         f"{MOVES} moves in {sim_s:.1f} s of sim time (t counts from the settled start); "
-        f"{on_plan} of {MOVES} landings observed in the planned cell. "
+        f"{run.on_plan} of {MOVES} landings observed in the planned cell. "
         f"States: [m, n, p, limbs A, B, C, up].",
-        f"Floor: lattice of side {lattice.side_m:.2f} m; blue: cells the robot was observed in; "
-        f"orange: the rest of the current plan. Limbs 0-3: red, blue, green, yellow. "
+        f"Floor: lattice of side {run.lattice.side_m:.2f} m; blue: cells the robot was observed "
+        f"in; orange: the rest of the current plan. Limbs 0-3: red, blue, green, yellow. "
         f"Dark boxes: walls, crate, rock.",
     ]
     for k, text in enumerate(lines):
-        d.text((8, rows * PANEL_H + 6 + 17 * k), text, fill=(30, 30, 30), font=font)
+        d.text((8, rows * PANEL_H + 6 + 17 * k), text, fill=(30, 30, 30), font=run.font)
+    return sheet
+
+
+def main() -> Path:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=OUT, help=f"PNG to write (default {OUT})")
+    args = ap.parse_args()
+    wall0 = time.perf_counter()
+    run = PictureRun(load_font())
+    sim_s = run.run()
+    sheet = contact_sheet(run, sim_s=sim_s)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(args.out, optimize=True)
-    print("\n".join(log))
+    print("\n".join(run.log))
     print(
         f"wrote {args.out} ({sheet.width} x {sheet.height} px, "
         f"{args.out.stat().st_size // 1024} kB): {MOVES} moves, {sim_s:.1f} s sim, "
