@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from executor.robot.model import RobotModel
 from lattice_planner.errors import BadInput
@@ -30,8 +29,20 @@ BAR_TO_PA = 1.0e5
 #: muscle azimuths beta_j in the limb frame, j = 1, 2, 3
 MUSCLE_AZIMUTH_RAD = np.array([0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0])
 
+
+def _tan_equals_twice(t: float = 1.2) -> float:
+    """The root of tan t = 2 t in (0.5, 1.5), by Newton's method (scipy is imported lazily:
+    it is half a second of every process's start-up)."""
+    for _ in range(50):
+        step = (math.tan(t) - 2.0 * t) / (math.tan(t) ** 2 - 1.0)
+        t -= step
+        if abs(step) < 1e-15:
+            break
+    return t
+
+
 # (1 - cos phi) / phi rises on [0, PHI_RADIAL_MAX_RAD] (where tan(phi / 2) = phi) and falls after.
-PHI_RADIAL_MAX_RAD = 2.0 * brentq(lambda t: math.tan(t) - 2.0 * t, 0.5, 1.5)
+PHI_RADIAL_MAX_RAD = 2.0 * _tan_equals_twice()
 RADIAL_RATIO_MAX = (1.0 - math.cos(PHI_RADIAL_MAX_RAD)) / PHI_RADIAL_MAX_RAD
 
 
@@ -99,6 +110,7 @@ def phi_from_radial(radial_m: float, *, length_m: float, high_branch: bool = Fal
             f"{RADIAL_RATIO_MAX * length_m:.4f} m for a {length_m} m limb"
         )
     ratio = min(ratio, RADIAL_RATIO_MAX)
+    from scipy.optimize import brentq  # lazily: see _tan_equals_twice
 
     def f(p: float) -> float:
         return float(radial_ratio(p)) - ratio

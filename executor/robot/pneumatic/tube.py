@@ -17,7 +17,6 @@ import functools
 import math
 
 import numpy as np
-from scipy.signal import lfilter
 
 from executor.robot.pneumatic.config import PneumaticConfig
 
@@ -80,6 +79,8 @@ def lowpass(drive: np.ndarray, start: np.ndarray, *, dt_s: float, tau_s: float) 
         out = u.copy()
         out[0] = start
         return out
+    from scipy.signal import lfilter  # lazily: scipy.signal is half a second of start-up
+
     alpha = 1.0 - math.exp(-dt_s / tau_s)
     zi = ((1.0 - alpha) * np.asarray(start, dtype=np.float64))[None, :]
     out = np.empty_like(u)
