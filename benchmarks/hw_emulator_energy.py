@@ -26,9 +26,7 @@ from support.hw import ROBOT, Rig, plan_segments  # noqa: E402
 
 
 def describe(seg) -> str:
-    cycles = seg.move.get("cycles") if isinstance(seg.move, dict) else None
-    extra = f", {cycles:g} cycles" if cycles else ""
-    return f"{seg.kind}, {seg.duration_s:.2f} s + {seg.settle_s:g} s settle{extra}"
+    return f"{seg.kind}, {seg.duration_s:.2f} s + {seg.settle_s:g} s settle"
 
 
 def main() -> int:

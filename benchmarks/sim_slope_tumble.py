@@ -24,41 +24,33 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import sim_terrain  # noqa: E402
 
-from executor.experiments.trial import Perturbation, open_sim  # noqa: E402
-from executor.motion.segments import build_segment  # noqa: E402
-from executor.run.observe import observe_state  # noqa: E402
-from lattice_planner.lattice import Tumble, apply  # noqa: E402
+from executor.experiments.trial import Perturbation, segment_run  # noqa: E402
+from lattice_planner.lattice import Tumble  # noqa: E402
 from lattice_planner.maps.loader import load_map  # noqa: E402
 
 
 def trace(*, angle_deg: float, friction_scale: float, stroke: float | None) -> tuple[bool, list]:
-    """(landed in the planned cell, [(t, hub, tips, contacts)] from the start)."""
+    """(landed in the planned cell, every state report of the tumble, the first from rest)."""
     kit = sim_terrain.Kit.load()
     yaml, _, _ = sim_terrain.ground_yaml("slope_up", angle_deg=angle_deg)
     path = Path(tempfile.mkdtemp()) / "slope.yaml"
     path.write_text(yaml, encoding="utf-8")
     grid = load_map(path)
-    cfg, gait = kit.setup.config, kit.setup.gait
+    gait = kit.setup.gait
     if stroke is not None:
         gait = replace(gait, tumble=replace(gait.tumble, stroke_scale=stroke))
-    wobble = Perturbation(friction_scale=friction_scale)
-    with open_sim(grid, kit.setup, start_xy_m=grid.start_xy_m, seed=1, perturb=wobble) as b:
-        first = b.latest_state()
-        start = observe_state(first, lattice=cfg.lattice, config=kit.exe).state
-        seg = build_segment(
-            run_id="slope",
-            index=0,
-            start=start,
-            move=Tumble(0),
-            lattice=cfg.lattice,
-            robot=kit.robot,
-            gait=gait,
-        )
-        seen = [first]
-        out = b.play(seg, until=lambda s: seen.append(s) and False)
-        obs = observe_state(out.state, lattice=cfg.lattice, config=kit.exe)
-    landed = bool(obs.ok and obs.state == apply(start, Tumble(0)))
-    return landed, seen
+    seen: list = []
+    run = segment_run(
+        Tumble(0),
+        seed=1,
+        grid=grid,
+        start_xy_m=grid.start_xy_m,
+        perturb=Perturbation(friction_scale=friction_scale),
+        gait=gait,
+        watch=seen.append,
+        setup=kit.setup,
+    )
+    return run.landed, seen
 
 
 def main() -> int:
@@ -69,7 +61,7 @@ def main() -> int:
     ap.add_argument("--every", type=int, default=8, help="print every N-th state report")
     a = ap.parse_args()
     landed, seen = trace(angle_deg=a.angle, friction_scale=a.friction, stroke=a.stroke)
-    first = seen[0]
+    first = seen[0]  # the first report, one state period in: the robot still at rest
     hub0, tips0 = np.array(first.base_pos_m), np.array(first.tips_m)
     print(f"slope {a.angle:g} deg, friction x{a.friction:g}: landed in the planned cell: {landed}")
     print("| t (s) | hub dx (m) | hub rise (m) | tip dx, limbs 0-3 (m) | tips touching |")

@@ -32,10 +32,15 @@ def _obs_at(xy):
     return Observation("ok", state=START, centroid_xy_m=xy, snap_error_m=0.0, yaw_error_rad=0.0)
 
 
+def _toward(state, other, fraction):
+    """A point ``fraction`` of the way from ``state``'s centroid to ``other``'s."""
+    (x0, y0), (x1, y1) = LAT.centroid(state.cell), LAT.centroid(other.cell)
+    return (x0 + fraction * (x1 - x0), y0 + fraction * (y1 - y0))
+
+
 def _along(edge, fraction):
     """A point ``fraction`` of the way from START's centroid toward its neighbour over ``edge``."""
-    c0, c1 = LAT.centroid(START.cell), LAT.centroid(tumble(START, edge).cell)
-    return (c0[0] + fraction * (c1[0] - c0[0]), c0[1] + fraction * (c1[1] - c0[1]))
+    return _toward(START, tumble(START, edge), fraction)
 
 
 @pytest.mark.parametrize("edge", [0, 1, 2])
@@ -165,12 +170,6 @@ def test_a_run_that_lands_in_a_blocked_cell_escapes_and_reaches_the_goal(tmp_pat
     assert result.outcome == "reached", result
     escapes = [e for e in read_run_log(tmp_path / "run.jsonl") if e["event"] == "escape"]
     assert len(escapes) == 1 and escapes[0]["move"]["type"] == "tumble"
-
-
-def _toward(state, other, fraction):
-    """A point ``fraction`` of the way from ``state``'s centroid to ``other``'s."""
-    (x0, y0), (x1, y1) = LAT.centroid(state.cell), LAT.centroid(other.cell)
-    return (x0 + fraction * (x1 - x0), y0 + fraction * (y1 - y0))
 
 
 def test_shifted_states_are_the_translations_the_footprint_fits_nearest_first():

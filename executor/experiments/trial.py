@@ -342,17 +342,21 @@ def segment_run(
     grid: OccupancyGrid,
     start_xy_m: tuple[float, float],
     frequency_hz: float | None = None,
-    perturb: bool = True,
+    perturb: bool | Perturbation = True,
     pneumatic: PneumaticConfig | None = None,
     gait: GaitConfig | None = None,
     watch: Any = None,
     setup: Setup | None = None,
 ) -> SegmentRun:
     """``move`` from the robot's observed spawn state on ``grid``, played to its end;
-    ``watch(state)`` sees every state report on the way."""
+    ``watch(state)`` sees every state report on the way. ``perturb``: the seed's draw (True),
+    none (False) or the one given."""
     setup = setup if setup is not None else Setup.load()
     lattice = setup.config.lattice
-    wobble = Perturbation.draw(seed) if perturb else Perturbation()
+    if isinstance(perturb, Perturbation):
+        wobble = perturb
+    else:
+        wobble = Perturbation.draw(seed) if perturb else Perturbation()
     backend = open_sim(
         grid, setup, start_xy_m=start_xy_m, seed=seed, perturb=wobble, pneumatic=pneumatic
     )
