@@ -234,3 +234,26 @@ def _alive(pid: int) -> bool:
         return False
     with open(f"/proc/{pid}/stat") as fh:  # a zombie is gone but not yet reaped
         return fh.read().split(") ", 1)[1][0] != "Z"
+
+
+def test_workers_fork_from_a_single_threaded_parent_and_spawn_beside_other_threads():
+    import subprocess
+    import sys
+    import threading
+
+    from executor.experiments.runner import start_method
+
+    code = "from executor.experiments.runner import start_method; print(start_method())"
+    alone = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True,
+        cwd=Path(__file__).parents[1],
+    )  # fmt: skip
+    assert alone.stdout.strip() == "fork"  # the CLI: workers start with its modules imported
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    try:
+        assert start_method() == "spawn"  # a fork would copy locks that thread may hold
+    finally:
+        stop.set()
+        other.join()

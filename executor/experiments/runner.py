@@ -1,7 +1,11 @@
 """Run a list of trials: worker processes on this machine, or an existing Dask cluster.
 
-Local: a ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes (spawned, so each
-builds its own PyBullet and planner from nothing). Cluster: ``distributed.Client(ADDRESS)``
+Local: a ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes, each building its
+own PyBullet and planner. They are forked where the platform can and the parent runs one thread
+(the ``tumble experiment`` command): a forked worker starts with the parent's modules already
+imported, where a spawned one imports them again (0.7 s of each worker's start, serial in every
+sweep). A parent with other threads (a test process holding Zenoh sessions, say) spawns them:
+forking copies locks another thread may hold. Cluster: ``distributed.Client(ADDRESS)``
 (the optional extra ``tumble-stack[cluster]``); the trial function goes by reference, so the
 workers need this package installed. Either way a trial that raises becomes a failed result
 carrying the error text, and the sweep goes on; a progress bar goes to stderr.
@@ -106,7 +110,7 @@ def _in_processes(
     done: dict[int, dict] = {}
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(trials)),
-        mp_context=multiprocessing.get_context("spawn"),
+        mp_context=multiprocessing.get_context(start_method()),
         initializer=watch_parent,
         initargs=(os.getpid(),),
     )
@@ -120,6 +124,13 @@ def _in_processes(
         raise
     pool.shutdown()
     return done
+
+
+def start_method() -> str:
+    """``fork`` where the platform has it and this process runs one thread, else ``spawn``."""
+    if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
 
 
 def watch_parent(parent_pid: int, *, period_s: float = 1.0) -> None:
