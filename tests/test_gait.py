@@ -172,6 +172,16 @@ def test_stroke_and_ceiling_scales():
     assert scaled[HEAD][1].max() == pytest.approx(0.75 * base[HEAD][1].max(), rel=1e-9)
 
 
+def test_a_side_bias_bends_the_right_limb_more_and_the_left_less_by_the_same_factor():
+    t, base = tumble_profiles(G)
+    _, biased = tumble_profiles(dataclasses.replace(G, side_bias=0.2))
+    assert biased[RIGHT][1].max() == pytest.approx(1.2 * base[RIGHT][1].max(), rel=1e-9)
+    assert biased[LEFT][1].max() == pytest.approx(0.8 * base[LEFT][1].max(), rel=1e-9)
+    for role in (HEAD, TAIL):  # the sweep and the other roles are untouched
+        assert np.allclose(biased[role][1], base[role][1])
+    assert np.allclose(biased[RIGHT][0], base[RIGHT][0])
+
+
 def test_pivot_circles_in_phase_same_sense():
     g = PivotGait()
     s = pivot_samples(g, robot=R, direction=1)
@@ -299,6 +309,8 @@ def test_robot_file_gait_sections():
             "gait.tumble.frequency_hz must be a number",
         ),
         ({"gait": {"tumble": {"ceiling_scale": 1.5, "head_phi_rad": 3.0}}}, "> pi"),
+        ({"gait": {"tumble": {"side_bias": 0.6}}}, "gait.tumble.side_bias"),
+        ({"gait": {"tumble": {"side_phi_rad": 2.8, "side_bias": 0.2}}}, "> pi"),
     ],
 )
 def test_bad_gait_sections_name_the_key(doc, match):

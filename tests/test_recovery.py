@@ -13,6 +13,7 @@ from executor.run.observe import Observation
 from executor.run.recovery import (
     MAX_STROKE_SCALE,
     SideLever,
+    SteerLever,
     escape_plan,
     landing_stroke,
     shifted_plan,
@@ -278,3 +279,105 @@ def test_the_side_lever_is_off_above_its_frequency_and_when_its_gain_is_zero():
     assert _side(-0.5, frequency_hz=0.9).side_scale == pytest.approx(0.85)
     assert _side(-0.5, side=SideLever()).side_scale == pytest.approx(1.0)
     assert _side(-0.5, side=None).side_scale == pytest.approx(1.0)
+
+
+def test_the_reference_step_is_where_the_levers_are_taken_about():
+    """With the gait's measured step as the reference, a robot exactly on its cell already
+    needs a longer tumble than the gait's own when the lattice step is longer than that."""
+    ref = 0.9 * LAT.step_m
+    corr = landing_stroke(
+        gait=GAIT,
+        obs=_obs_at(LAT.centroid(START.cell)),
+        start=START,
+        edge=0,
+        lattice=LAT,
+        gain=3.8,
+        band=0.15,
+        side=SIDE,
+        reference_step_m=ref,
+    )
+    wanted = LAT.step_m / ref - 1.0  # 11 %: the stroke saturates, the side bend takes the rest
+    assert corr.stroke_scale == pytest.approx(S0 * 1.15)
+    assert corr.side_scale == pytest.approx(1.0 - 1.9 * (wanted - 0.15 / 3.8))
+    # at another frequency than the gait's own the measured reference does not hold
+    other = landing_stroke(
+        gait=GAIT,
+        obs=_obs_at(LAT.centroid(START.cell)),
+        start=START,
+        edge=0,
+        lattice=LAT,
+        gain=3.8,
+        band=0.15,
+        frequency_hz=0.5,
+        reference_step_m=ref,
+    )
+    assert other.stroke_scale == pytest.approx(S0)
+
+
+STEER = SteerLever(band=0.2, yaw_per_bias_rad=1.0, max_hz=0.9)
+
+
+def _steer(*, yaw_rad=0.0, lateral_m=0.0, steer=STEER, frequency_hz=None):
+    """The bias for a robot on START's centroid shifted ``lateral_m`` to the left of edge 0's
+    travel direction, its footprint turned ``yaw_rad``."""
+    c0, c1 = LAT.centroid(START.cell), LAT.centroid(tumble(START, 0).cell)
+    ux, uy = (c1[0] - c0[0]) / LAT.step_m, (c1[1] - c0[1]) / LAT.step_m
+    here = (c0[0] - lateral_m * uy, c0[1] + lateral_m * ux)
+    obs = Observation(
+        "ok", state=START, centroid_xy_m=here, snap_error_m=0.0, yaw_error_rad=yaw_rad
+    )
+    corr = landing_stroke(
+        gait=GAIT,
+        obs=obs,
+        start=START,
+        edge=0,
+        lattice=LAT,
+        gain=3.8,
+        band=0.15,
+        steer=steer,
+        frequency_hz=frequency_hz,
+    )
+    return corr.side_bias
+
+
+def test_steering_turns_a_yawed_robot_back_and_one_off_its_line_toward_it():
+    s = LAT.step_m
+    assert _steer() == pytest.approx(0.0)
+    # turned 0.1 rad CCW on its line: it would land s sin(0.1) to the left; the best turn is
+    # -(lateral / s + yaw) / 2, made by a positive bias (the right side bends more)
+    lateral = s * math.sin(0.1)
+    assert _steer(yaw_rad=0.1) == pytest.approx((lateral / s + 0.1) / 2.0)
+    assert _steer(yaw_rad=-0.1) == pytest.approx(-_steer(yaw_rad=0.1))
+    # 3 cm left of its line, square: a turn to the right, half of what the offset alone asks
+    assert _steer(lateral_m=0.03) == pytest.approx(0.03 / s / 2.0)
+    # a robot turned just so that it lands on its line: only its yaw is left, half taken back
+    assert _steer(yaw_rad=-0.05, lateral_m=s * math.sin(0.05)) == pytest.approx(-0.025, abs=2e-3)
+    assert _steer(yaw_rad=1.0) == pytest.approx(0.2)  # the band
+
+
+def test_steering_is_off_with_no_band_above_its_frequency_and_with_a_yaw_unknown():
+    assert _steer(yaw_rad=0.1, steer=SteerLever()) == 0.0
+    assert _steer(yaw_rad=0.1, steer=None) == 0.0
+    assert _steer(yaw_rad=0.1, frequency_hz=1.0) == 0.0
+    assert _steer(yaw_rad=0.1, frequency_hz=0.9) != 0.0
+    assert _steer(yaw_rad=math.nan) == 0.0
+
+
+def test_with_landing_carries_the_bias_into_the_gait():
+    corr = landing_stroke(
+        gait=GAIT,
+        obs=Observation(
+            "ok",
+            state=START,
+            centroid_xy_m=LAT.centroid(START.cell),
+            snap_error_m=0.0,
+            yaw_error_rad=0.1,
+        ),
+        start=START,
+        edge=0,
+        lattice=LAT,
+        gain=3.8,
+        band=0.15,
+        steer=STEER,
+    )
+    assert with_landing(GAIT, corr).tumble.side_bias == pytest.approx(corr.side_bias) != 0.0

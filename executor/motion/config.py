@@ -50,6 +50,9 @@ class TumbleGait:
     side_sweep_rad: float = 3.0 * math.pi / 4.0
     ceiling_scale: float = 1.0
     stroke_scale: float = 1.0
+    #: steering (landing control's yaw lever): the right limb's bend ceiling x (1 + bias), the
+    #: left's x (1 - bias); 0 = Table II's symmetric sides
+    side_bias: float = 0.0
     head_envelope: str = "rise"
     tail_envelope: str = "rise"
     side_envelope: str = "tukey"
@@ -66,6 +69,7 @@ class TumbleGait:
         check_range(f"{w}.side_sweep_rad", self.side_sweep_rad, 0.0, math.pi)
         check_range(f"{w}.ceiling_scale", self.ceiling_scale, 0.0, 1.5)
         check_range(f"{w}.stroke_scale", self.stroke_scale, 0.0, 4.0 / 3.0)
+        check_range(f"{w}.side_bias", self.side_bias, -0.5, 0.5)
         for name in ("head_envelope", "tail_envelope", "side_envelope"):
             if getattr(self, name) not in ENVELOPES:
                 raise RobotConfigError(
@@ -74,7 +78,10 @@ class TumbleGait:
         check_range(f"{w}.rise_peak", self.rise_peak, 0.05, 0.95)
         check_range(f"{w}.tukey_edge", self.tukey_edge, 0.01, 0.5)
         worst = self.ceiling_scale * max(
-            self.head_phi_rad, self.tail_phi_first_rad, self.tail_phi_second_rad, self.side_phi_rad
+            self.head_phi_rad,
+            self.tail_phi_first_rad,
+            self.tail_phi_second_rad,
+            self.side_phi_rad * (1.0 + abs(self.side_bias)),
         )
         if worst > math.pi + 1e-12:
             raise RobotConfigError(

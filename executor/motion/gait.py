@@ -186,11 +186,12 @@ def tumble_bend_vectors(
         u2, s * gait.tail_phi_second_rad, envelope(gait.tail_envelope, u2, **shape), -math.pi
     )
     side_env = envelope(gait.side_envelope, u1, **shape)
+    side = s * gait.side_phi_rad
     right = _contribution(
-        u1, s * gait.side_phi_rad, side_env, lambda u: -sweep * np.clip(u, 0.0, 1.0)
+        u1, side * (1.0 + gait.side_bias), side_env, lambda u: -sweep * np.clip(u, 0.0, 1.0)
     )
     left = _contribution(
-        u1, s * gait.side_phi_rad, side_env, lambda u: sweep * np.clip(u, 0.0, 1.0)
+        u1, side * (1.0 - gait.side_bias), side_env, lambda u: sweep * np.clip(u, 0.0, 1.0)
     )
     return {HEAD: head, TAIL: tail, RIGHT: right, LEFT: left}
 

@@ -44,12 +44,22 @@ class ExecutorConfig:
     #: 1 / the step's sensitivity to the stroke, 0.26 in the sim at 0.75 Hz) and band
     landing_gain: float = 3.8
     landing_band: float = 0.15
+    #: the step the gait's own tumble makes at its own frequency (measured), the point the
+    #: levers' sensitivities are taken about; 0 = the lattice step a / sqrt 3
+    landing_reference_step_m: float = 0.0
     #: the side-bend lever: 1 / |the step's sensitivity to the side bend| (0.52 in the sim at
     #: 0.75 Hz, gain 1.9; 0 = off, the robot file's), its band, and the highest gait frequency
     #: it is used at (less side bend stops tumbles: at 0.9 of it at 1.0 Hz, docs/simulation.md)
     landing_side_gain: float = 0.0
     landing_side_band: float = 0.15
     landing_side_max_hz: float = 0.9
+    #: the steering lever (executor.run.recovery.SteerLever): the side bias's band (0 = off),
+    #: the yaw a unit of bias turns a tumble by (measured in the sim), the highest gait
+    #: frequency it is used at
+    landing_steer_band: float = 0.0
+    landing_steer_yaw_per_bias_rad: float = 0.95
+    landing_steer_max_hz: float = 0.9
+    landing_steer_yaw_weight: float = 1.0
     #: tumbles out of a blocked cell the robot landed in, per run
     max_escapes: int = 3
     #: righting manoeuvres (executor.motion.righting) tried on a fallen robot before the run
@@ -78,9 +88,16 @@ class ExecutorConfig:
         check_range(f"{w}.backend_timeout_s", self.backend_timeout_s, 0.1, 1.0)
         check_range(f"{w}.landing_gain", self.landing_gain, 0.0, 10.0)
         check_range(f"{w}.landing_band", self.landing_band, 0.0, 0.5)
+        check_range(f"{w}.landing_reference_step_m", self.landing_reference_step_m, 0.0, 1.0)
         check_range(f"{w}.landing_side_gain", self.landing_side_gain, 0.0, 10.0)
         check_range(f"{w}.landing_side_band", self.landing_side_band, 0.0, 0.3)
         check_range(f"{w}.landing_side_max_hz", self.landing_side_max_hz, 0.0, 5.0)
+        check_range(f"{w}.landing_steer_band", self.landing_steer_band, 0.0, 0.5)
+        check_range(
+            f"{w}.landing_steer_yaw_per_bias_rad", self.landing_steer_yaw_per_bias_rad, 0.0, 5.0
+        )
+        check_range(f"{w}.landing_steer_max_hz", self.landing_steer_max_hz, 0.0, 5.0)
+        check_range(f"{w}.landing_steer_yaw_weight", self.landing_steer_yaw_weight, 0.0, 1000.0)
         check_range(f"{w}.max_escapes", self.max_escapes, 0, 100)
         check_range(f"{w}.max_rightings", self.max_rightings, 0, 10)
 

@@ -26,6 +26,23 @@ its yaw, fell). Less bend sits next to a cliff where tumbles stop (0.7 of the be
 0.9 at 1.0 Hz), so the side lever is used only up to ``side_max_hz``; the rest is absorbed by
 replanning.
 
+The reference step. The sensitivities are measured about the gait's own tumble, which lands
+its measured step (``reference_step_m``: 0.219 m for Table II at 0.75 Hz), not the lattice's:
+the relative error is needed / reference - 1, so a robot exactly on its cell on a lattice whose
+step the gait does not make by itself already gets the levers that make it (without the
+reference a proportional law leaves the difference as a standing lag). It holds at the gait's
+own frequency only; at another the lattice step is the reference.
+
+Steering. A footprint turned by yaw from its cell tumbles along the travel direction turned by
+the same yaw (the reflection over a turned edge), so a yaw error becomes a sideways error of
+step x yaw a tumble, and the zig-zag of a path makes that a lag the next tumbles carry. The
+third lever is a side bias: the right side's bend ceiling x (1 + b), the left's x (1 - b),
+which turns the landed footprint by -b x ``yaw_per_bias_rad`` about the start (measured 0.8-1.05
+rad per unit at 0.75 Hz, the landing moving sideways by the step x that angle). Before each
+tumble the bias is the turn t that minimises what is left after it of the sideways error of
+the landing and of the yaw (weighted by the step, the tips' distance from the centroid):
+t = -(lateral / step + w yaw) / (1 + w), w = ``yaw_weight`` (1), clipped to the band.
+
 Escape. A robot that lands in a cell that the free-space rule blocks (its triangle comes within
 the inflation radius of an obstacle) has no plan under the spec, yet it is physically there.
 Rather than give up, the executor first asks whether the footprint fits another cell as well:
@@ -62,6 +79,8 @@ class LandingCorrection:
     step_m: float
     #: factor on the side limbs' bend ceiling (1 = Table II)
     side_scale: float = 1.0
+    #: steering: the right side's ceiling x (1 + bias), the left's x (1 - bias)
+    side_bias: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -74,6 +93,19 @@ class SideLever:
     max_hz: float = 0.0
 
 
+@dataclass(frozen=True, kw_only=True)
+class SteerLever:
+    """The steering lever of landing control: the side bias's band, the yaw one unit of bias
+    turns a tumble by (measured: a bias b turns the landed footprint by -b x this about the
+    start, so the landing moves sideways by the step x that angle), and the highest gait
+    frequency it is used at. ``band`` 0 = off."""
+
+    band: float = 0.0
+    yaw_per_bias_rad: float = 0.0
+    max_hz: float = 0.0
+    yaw_weight: float = 1.0
+
+
 def landing_stroke(
     *,
     gait: GaitConfig,
@@ -84,10 +116,12 @@ def landing_stroke(
     gain: float,
     band: float,
     side: SideLever | None = None,
+    steer: SteerLever | None = None,
     frequency_hz: float | None = None,
+    reference_step_m: float = 0.0,
 ) -> LandingCorrection | None:
-    """The stroke (and side bend) for tumbling from ``start`` over ``edge``, or None to keep the
-    gait's own. ``frequency_hz`` is the tumble's when it is not the gait's own."""
+    """The stroke, side bend and side bias for tumbling from ``start`` over ``edge``, or None
+    to keep the gait's own. ``frequency_hz`` is the tumble's when it is not the gait's own."""
     if gain <= 0.0 or obs is None or not obs.ok or obs.centroid_xy_m is None:
         return None
     c0 = lattice.centroid(start.cell)
@@ -97,16 +131,62 @@ def landing_stroke(
     ux, uy = dx / step, dy / step
     here = obs.centroid_xy_m
     needed = (c1[0] - here[0]) * ux + (c1[1] - here[1]) * uy
+    own_frequency = frequency_hz is None or frequency_hz == gait.tumble.frequency_hz
+    reference = reference_step_m if reference_step_m > 0.0 and own_frequency else step
     s0 = gait.tumble.stroke_scale
-    scale = s0 * (1.0 + gain * (needed / step - 1.0))
+    scale = s0 * (1.0 + gain * (needed / reference - 1.0))
     scale = max(min(max(scale, s0 * (1.0 - band)), s0 * (1.0 + band), MAX_STROKE_SCALE), 0.0)
     # what the stroke corrects: its relative change x its sensitivity (1 / gain)
     stroke_part = (scale / s0 - 1.0) / gain if s0 > 0.0 else 0.0
     f_hz = gait.tumble.frequency_hz if frequency_hz is None else frequency_hz
-    side_scale = _side_scale(side, frequency_hz=f_hz, left=needed / step - 1.0 - stroke_part)
-    return LandingCorrection(
-        stroke_scale=scale, needed_m=needed, step_m=step, side_scale=side_scale
+    side_scale = _side_scale(
+        side, frequency_hz=f_hz, left=needed / reference - 1.0 - stroke_part
     )
+    bias = _steer_bias(
+        steer,
+        frequency_hz=f_hz,
+        here=here,
+        target=c1,
+        direction=(ux, uy),
+        yaw_rad=obs.yaw_error_rad,
+        step_m=step,
+    )
+    return LandingCorrection(
+        stroke_scale=scale, needed_m=needed, step_m=step, side_scale=side_scale, side_bias=bias
+    )
+
+
+def _steer_bias(
+    steer: SteerLever | None,
+    *,
+    frequency_hz: float,
+    here: tuple[float, float],
+    target: tuple[float, float],
+    direction: tuple[float, float],
+    yaw_rad: float,
+    step_m: float,
+) -> float:
+    """The side bias that steers the tumble: the footprint stands ``yaw_rad`` off its cell, so
+    the tumble would carry it along ``direction`` turned by that yaw and land ``lateral`` to
+    the left of ``target``; the turn t that minimises what is left of both after the tumble,
+    lateral'^2 + (step yaw')^2 with lateral' = lateral + step t and yaw' = yaw + t (a yaw
+    error moves the tips by about step x yaw), is t = -(lateral / step + yaw) / 2."""
+    if (
+        steer is None
+        or steer.band <= 0.0
+        or steer.yaw_per_bias_rad <= 0.0
+        or frequency_hz > steer.max_hz
+        or not math.isfinite(yaw_rad)
+    ):
+        return 0.0
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    ux, uy = c * direction[0] - s * direction[1], s * direction[0] + c * direction[1]
+    land_x, land_y = here[0] + step_m * ux, here[1] + step_m * uy
+    lateral = (land_x - target[0]) * -uy + (land_y - target[1]) * ux
+    w = steer.yaw_weight
+    turn = -(lateral / step_m + w * yaw_rad) / (1.0 + w)
+    bias = -turn / steer.yaw_per_bias_rad
+    return max(-steer.band, min(steer.band, bias))
 
 
 def _side_scale(side: SideLever | None, *, frequency_hz: float, left: float) -> float:
@@ -129,7 +209,10 @@ def with_landing(gait: GaitConfig, corr: LandingCorrection) -> GaitConfig:
     return dataclasses.replace(
         gait,
         tumble=dataclasses.replace(
-            t, stroke_scale=corr.stroke_scale, side_phi_rad=t.side_phi_rad * corr.side_scale
+            t,
+            stroke_scale=corr.stroke_scale,
+            side_phi_rad=t.side_phi_rad * corr.side_scale,
+            side_bias=corr.side_bias,
         ),
     )
 

@@ -28,6 +28,7 @@ from executor.run.observe import Observation, observe_state
 from executor.run.ports import BackendPort, PlannerPort, SegmentOutcome
 from executor.run.recovery import (
     SideLever,
+    SteerLever,
     escape_plan,
     landing_stroke,
     shifted_plan,
@@ -454,7 +455,14 @@ class Runner:
             side=SideLever(
                 gain=ex.landing_side_gain, band=ex.landing_side_band, max_hz=ex.landing_side_max_hz
             ),
+            steer=SteerLever(
+                band=ex.landing_steer_band,
+                yaw_per_bias_rad=ex.landing_steer_yaw_per_bias_rad,
+                max_hz=ex.landing_steer_max_hz,
+                yaw_weight=ex.landing_steer_yaw_weight,
+            ),
             frequency_hz=self.config.frequency_hz,
+            reference_step_m=ex.landing_reference_step_m,
         )
         if corr is None:
             return self.gait
@@ -464,6 +472,7 @@ class Runner:
             step_m=corr.step_m,
             stroke_scale=corr.stroke_scale,
             side_scale=corr.side_scale,
+            side_bias=corr.side_bias,
         )
         return with_landing(self.gait, corr)
 
