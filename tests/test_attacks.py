@@ -378,16 +378,7 @@ def _run_logs_of(runs: Path, client: str) -> list[Path]:
 
 
 def test_a_goal_whose_client_gave_up_is_never_started_and_a_flood_is_refused_busy(stack, wait_for):
-    # The goals below must each run out of their planning budget. On a 0.40 m lattice the
-    # planner found the second of them within it (892 moves), a run started, and the goals
-    # behind were refused busy at once instead of filling the line; on the spec's 0.44 m
-    # lattice the first 11 run out, which is the load this test is about: it pins that lattice.
-    packaged = Path(__file__).parents[1] / "executor" / "data" / "robot.toml"
-    robot_file = stack.tmp / "robot-spec-lattice.toml"
-    text = packaged.read_text(encoding="utf-8")
-    assert "\nside_m = 0.425\n" in text
-    robot_file.write_text(text.replace("\nside_m = 0.425\n", "\nside_m = 0.44\n"), encoding="utf-8")
-    stack.serve("--robot-file", str(robot_file), world=HALL)
+    stack.serve(world=HALL)
     stack.backend("--segment-delay", "0.02")
     answers: list[bytes] = []
 

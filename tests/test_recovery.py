@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
-from test_runner import GOAL, LAT, START, BfsPlanner, make_runner
+from test_runner import FAST, GOAL, LAT, ROBOT, START, BfsPlanner, events, make_runner
 
 from executor.motion.config import GaitConfig
 from executor.run.log import RunLog, read_run_log
@@ -20,10 +21,11 @@ from executor.run.recovery import (
     shifted_states,
     with_landing,
 )
+from executor.run.runner import RunConfig, Runner
 from lattice_planner.errors import StartBlocked
 from lattice_planner.lattice import Lattice, State, tumble
-from lattice_planner.plan import Goal
-from support.fake_backend import FakeBackend, FakeFault
+from lattice_planner.plan import Goal, MoveTerrain
+from support.fake_backend import FakeBackend, FakeBehaviour, FakeFault
 
 GAIT = GaitConfig()
 S0 = GAIT.tumble.stroke_scale
@@ -281,36 +283,24 @@ def test_the_side_lever_is_off_above_its_frequency_and_when_its_gain_is_zero():
     assert _side(-0.5, side=None).side_scale == pytest.approx(1.0)
 
 
+def _correct(obs, **levers):
+    """Landing control for a tumble over START's edge 0 with the robot file's gains."""
+    return landing_stroke(
+        gait=GAIT, obs=obs, start=START, edge=0, lattice=LAT, gain=3.8, band=0.15, **levers
+    )
+
+
 def test_the_reference_step_is_where_the_levers_are_taken_about():
     """With the gait's measured step as the reference, a robot exactly on its cell already
     needs a longer tumble than the gait's own when the lattice step is longer than that."""
     ref = 0.9 * LAT.step_m
-    corr = landing_stroke(
-        gait=GAIT,
-        obs=_obs_at(LAT.centroid(START.cell)),
-        start=START,
-        edge=0,
-        lattice=LAT,
-        gain=3.8,
-        band=0.15,
-        side=SIDE,
-        reference_step_m=ref,
-    )
+    on_cell = _obs_at(LAT.centroid(START.cell))
+    corr = _correct(on_cell, side=SIDE, reference_step_m=ref)
     wanted = LAT.step_m / ref - 1.0  # 11 %: the stroke saturates, the side bend takes the rest
     assert corr.stroke_scale == pytest.approx(S0 * 1.15)
     assert corr.side_scale == pytest.approx(1.0 - 1.9 * (wanted - 0.15 / 3.8))
     # at another frequency than the gait's own the measured reference does not hold
-    other = landing_stroke(
-        gait=GAIT,
-        obs=_obs_at(LAT.centroid(START.cell)),
-        start=START,
-        edge=0,
-        lattice=LAT,
-        gain=3.8,
-        band=0.15,
-        frequency_hz=0.5,
-        reference_step_m=ref,
-    )
+    other = _correct(on_cell, frequency_hz=0.5, reference_step_m=ref)
     assert other.stroke_scale == pytest.approx(S0)
 
 
@@ -326,18 +316,7 @@ def _steer(*, yaw_rad=0.0, lateral_m=0.0, steer=STEER, frequency_hz=None):
     obs = Observation(
         "ok", state=START, centroid_xy_m=here, snap_error_m=0.0, yaw_error_rad=yaw_rad
     )
-    corr = landing_stroke(
-        gait=GAIT,
-        obs=obs,
-        start=START,
-        edge=0,
-        lattice=LAT,
-        gain=3.8,
-        band=0.15,
-        steer=steer,
-        frequency_hz=frequency_hz,
-    )
-    return corr.side_bias
+    return _correct(obs, steer=steer, frequency_hz=frequency_hz).side_bias
 
 
 def test_steering_turns_a_yawed_robot_back_and_one_off_its_line_toward_it():
@@ -364,20 +343,52 @@ def test_steering_is_off_with_no_band_above_its_frequency_and_with_a_yaw_unknown
 
 
 def test_with_landing_carries_the_bias_into_the_gait():
-    corr = landing_stroke(
-        gait=GAIT,
-        obs=Observation(
-            "ok",
-            state=START,
-            centroid_xy_m=LAT.centroid(START.cell),
-            snap_error_m=0.0,
-            yaw_error_rad=0.1,
-        ),
-        start=START,
-        edge=0,
-        lattice=LAT,
-        gain=3.8,
-        band=0.15,
-        steer=STEER,
+    yawed = Observation(
+        "ok",
+        state=START,
+        centroid_xy_m=LAT.centroid(START.cell),
+        snap_error_m=0.0,
+        yaw_error_rad=0.1,
     )
+    corr = _correct(yawed, steer=STEER)
     assert with_landing(GAIT, corr).tumble.side_bias == pytest.approx(corr.side_bias) != 0.0
+
+
+class GroundPlanner(BfsPlanner):
+    """BFS plans whose every move is on the given terrain class (the plan's ground)."""
+
+    def __init__(self, lattice: Lattice, terrain: str) -> None:
+        super().__init__(lattice)
+        self.terrain = terrain
+
+    def plan(self, start: State, goal: Goal, *, moves, objective, timeout_s):
+        plan = super().plan(start, goal, moves=moves, objective=objective, timeout_s=timeout_s)
+        ground = MoveTerrain(self.terrain, 0.0, 0.0, 0.0, 1.0, 1.0)
+        return dataclasses.replace(plan, ground=tuple(ground for _ in plan.moves))
+
+
+@pytest.mark.parametrize("terrain, levers", [("flat", True), ("cluttered", False)])
+def test_the_side_and_steering_levers_act_on_level_flat_ground_only(tmp_path, terrain, levers):
+    executor = dataclasses.replace(FAST, landing_side_gain=1.9, landing_steer_band=0.2)
+    fake = FakeBackend(
+        lattice=LAT,
+        start=START,
+        behaviour=FakeBehaviour(short_fraction=0.15, yaw_per_move_rad=0.06, accumulate=True),
+    )
+    runner = Runner(
+        planner=GroundPlanner(LAT, terrain),
+        backend=fake,
+        robot=ROBOT,
+        gait=GAIT,
+        config=RunConfig(moves=("tumble",), executor=executor, closed_loop=True),
+        log=RunLog(tmp_path / "run.jsonl", run_id="level"),
+    )
+    runner.run(START, GOAL, run_id="level")
+    corrections = events(tmp_path / "run.jsonl", "landing_control")
+    assert corrections
+    if levers:
+        assert any(e["side_scale"] < 1.0 for e in corrections)
+        assert any(e["side_bias"] != 0.0 for e in corrections)
+    else:  # the stroke alone: the other two were measured on the flat only
+        assert all(e["side_scale"] == 1.0 and e["side_bias"] == 0.0 for e in corrections)
+        assert any(e["stroke_scale"] != S0 for e in corrections)

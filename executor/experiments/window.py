@@ -193,7 +193,8 @@ def _plot(rows: list[dict], path: Path) -> None:
     ax.set_ylim(-5, 105)
     ax.legend(loc="lower center", fontsize=8)
     ax.set_title("Tumble success against frequency")
-    bx.axhline(0.254, color="k", ls=":", lw=1, label="lattice step a / sqrt 3")
+    step = Setup.load().config.lattice.step_m  # the robot file's lattice
+    bx.axhline(step, color="k", ls=":", lw=1, label=f"lattice step a / sqrt 3 ({step:.3f} m)")
     bx.set_xlabel("actuation frequency (Hz)")
     bx.set_ylabel("hub step of a tumble (m)")
     bx.legend(loc="lower left", fontsize=8)

@@ -52,13 +52,13 @@ class ExecutorConfig:
     #: it is used at (less side bend stops tumbles: at 0.9 of it at 1.0 Hz, docs/simulation.md)
     landing_side_gain: float = 0.0
     landing_side_band: float = 0.15
-    landing_side_max_hz: float = 0.9
+    landing_side_max_hz: float = 0.8
     #: the steering lever (executor.run.recovery.SteerLever): the side bias's band (0 = off),
     #: the yaw a unit of bias turns a tumble by (measured in the sim), the highest gait
     #: frequency it is used at
     landing_steer_band: float = 0.0
     landing_steer_yaw_per_bias_rad: float = 0.95
-    landing_steer_max_hz: float = 0.9
+    landing_steer_max_hz: float = 0.8
     landing_steer_yaw_weight: float = 1.0
     #: tumbles out of a blocked cell the robot landed in, per run
     max_escapes: int = 3

@@ -42,6 +42,8 @@ rad per unit at 0.75 Hz, the landing moving sideways by the step x that angle). 
 tumble the bias is the turn t that minimises what is left after it of the sideways error of
 the landing and of the yaw (weighted by the step, the tips' distance from the centroid):
 t = -(lateral / step + w yaw) / (1 + w), w = ``yaw_weight`` (1), clipped to the band.
+The runner passes the side and steering levers only for moves on flat, level ground, where
+they were measured (on bumps, at their ends, they stopped tumbles).
 
 Escape. A robot that lands in a cell that the free-space rule blocks (its triangle comes within
 the inflation radius of an obstacle) has no plan under the spec, yet it is physically there.

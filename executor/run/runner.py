@@ -346,7 +346,9 @@ class Runner:
             move=move,
             lattice=lattice,
             robot=self.robot,
-            gait=self._gait_for(run, seg_start, move, lattice),
+            gait=self._gait_for(
+                run, seg_start, move, lattice, level=_level(plan, 0 if closed_loop else step)
+            ),
             frequency_hz=self.config.frequency_hz,
             robot_id=self.config.robot_id,
         )
@@ -439,8 +441,13 @@ class Runner:
             run.state = plan.states[0]
         return plan
 
-    def _gait_for(self, run: _Run, start: State, move: Any, lattice: Lattice) -> GaitConfig:
-        """The gait with the stroke that lands the next tumble on its cell (closed loop only)."""
+    def _gait_for(
+        self, run: _Run, start: State, move: Any, lattice: Lattice, *, level: bool = True
+    ) -> GaitConfig:
+        """The gait with the stroke that lands the next tumble on its cell (closed loop only);
+        the side bend, the steering and the measured reference step only on ``level`` ground,
+        where they were measured (on 3 cm bumps at their ends they stopped tumbles:
+        docs/gait.md)."""
         if not self.config.closed_loop or not isinstance(move, Tumble):
             return self.gait
         ex = self.config.executor
@@ -454,15 +461,19 @@ class Runner:
             band=ex.landing_band,
             side=SideLever(
                 gain=ex.landing_side_gain, band=ex.landing_side_band, max_hz=ex.landing_side_max_hz
-            ),
+            )
+            if level
+            else None,
             steer=SteerLever(
                 band=ex.landing_steer_band,
                 yaw_per_bias_rad=ex.landing_steer_yaw_per_bias_rad,
                 max_hz=ex.landing_steer_max_hz,
                 yaw_weight=ex.landing_steer_yaw_weight,
-            ),
+            )
+            if level
+            else None,
             frequency_hz=self.config.frequency_hz,
-            reference_step_m=ex.landing_reference_step_m,
+            reference_step_m=ex.landing_reference_step_m if level else 0.0,
         )
         if corr is None:
             return self.gait
@@ -813,3 +824,12 @@ class Runner:
             energy_source=figures.energy_source,
             state_certain=certain,
         )
+
+
+def _level(plan: Plan, index: int) -> bool:
+    """Whether move ``index`` of ``plan`` is on flat, level ground (true when the plan does not
+    know its ground: a plan read from a document)."""
+    if not plan.ground or index >= len(plan.ground):
+        return True
+    g = plan.ground[index]
+    return g.terrain == "flat" and g.grade_deg == 0.0 and g.tilt_deg == 0.0
