@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import random
 import sys
-import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -29,7 +28,6 @@ import sim_terrain  # noqa: E402
 
 from executor.experiments.trial import Perturbation, segment_run  # noqa: E402
 from lattice_planner.lattice import Tumble  # noqa: E402
-from lattice_planner.maps.loader import load_map  # noqa: E402
 
 #: each drawn parameter's range (the robot file's value for the first row of every table)
 RANGES = {
@@ -48,10 +46,7 @@ _GRIDS: dict[float, object] = {}
 
 def _grid(angle_deg: float):
     if angle_deg not in _GRIDS:
-        yaml, _, _ = sim_terrain.ground_yaml("slope_up", angle_deg=angle_deg)
-        path = Path(tempfile.mkdtemp()) / "slope.yaml"
-        path.write_text(yaml, encoding="utf-8")
-        _GRIDS[angle_deg] = load_map(path)
+        _GRIDS[angle_deg] = sim_terrain.ground_grid("slope_up", angle_deg=angle_deg)
     return _GRIDS[angle_deg]
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -26,16 +25,12 @@ import sim_terrain  # noqa: E402
 
 from executor.experiments.trial import Perturbation, segment_run  # noqa: E402
 from lattice_planner.lattice import Tumble  # noqa: E402
-from lattice_planner.maps.loader import load_map  # noqa: E402
 
 
 def trace(*, angle_deg: float, friction_scale: float, stroke: float | None) -> tuple[bool, list]:
     """(landed in the planned cell, every state report of the tumble, the first from rest)."""
     kit = sim_terrain.Kit.load()
-    yaml, _, _ = sim_terrain.ground_yaml("slope_up", angle_deg=angle_deg)
-    path = Path(tempfile.mkdtemp()) / "slope.yaml"
-    path.write_text(yaml, encoding="utf-8")
-    grid = load_map(path)
+    grid = sim_terrain.ground_grid("slope_up", angle_deg=angle_deg)
     gait = kit.setup.gait
     if stroke is not None:
         gait = replace(gait, tumble=replace(gait.tumble, stroke_scale=stroke))

@@ -92,6 +92,15 @@ def ground_yaml(name: str, *, angle_deg: float = 0.0, seed: int = 0) -> tuple[st
     return STRIP.format(x1=3.8, x0=0.55) + body, 0.55, 3.3
 
 
+def ground_grid(name: str, *, angle_deg: float = 0.0, seed: int = 0):
+    """The occupancy grid of one ground (``ground_yaml`` written to a temporary file and
+    loaded as the CLI would)."""
+    yaml, _, _ = ground_yaml(name, angle_deg=angle_deg, seed=seed)
+    path = Path(tempfile.mkdtemp()) / f"{name}.yaml"
+    path.write_text(yaml, encoding="utf-8")
+    return load_map(path)
+
+
 def run_ground(
     path: Path,
     goal_x: float,

@@ -133,17 +133,15 @@ def landing_stroke(
     ux, uy = dx / step, dy / step
     here = obs.centroid_xy_m
     needed = (c1[0] - here[0]) * ux + (c1[1] - here[1]) * uy
-    own_frequency = frequency_hz is None or frequency_hz == gait.tumble.frequency_hz
+    f_hz = gait.tumble.frequency_hz if frequency_hz is None else frequency_hz
+    own_frequency = f_hz == gait.tumble.frequency_hz
     reference = reference_step_m if reference_step_m > 0.0 and own_frequency else step
     s0 = gait.tumble.stroke_scale
     scale = s0 * (1.0 + gain * (needed / reference - 1.0))
     scale = max(min(max(scale, s0 * (1.0 - band)), s0 * (1.0 + band), MAX_STROKE_SCALE), 0.0)
     # what the stroke corrects: its relative change x its sensitivity (1 / gain)
     stroke_part = (scale / s0 - 1.0) / gain if s0 > 0.0 else 0.0
-    f_hz = gait.tumble.frequency_hz if frequency_hz is None else frequency_hz
-    side_scale = _side_scale(
-        side, frequency_hz=f_hz, left=needed / reference - 1.0 - stroke_part
-    )
+    side_scale = _side_scale(side, frequency_hz=f_hz, left=needed / reference - 1.0 - stroke_part)
     bias = _steer_bias(
         steer,
         frequency_hz=f_hz,

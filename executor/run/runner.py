@@ -225,6 +225,17 @@ class Runner:
         self.on_status = on_status
         self.on_observation = on_observation
         self.clock = clock
+        ex = config.executor
+        #: landing control's side-bend and steering levers (used on flat level ground only)
+        self._side_lever = SideLever(
+            gain=ex.landing_side_gain, band=ex.landing_side_band, max_hz=ex.landing_side_max_hz
+        )
+        self._steer_lever = SteerLever(
+            band=ex.landing_steer_band,
+            yaw_per_bias_rad=ex.landing_steer_yaw_per_bias_rad,
+            max_hz=ex.landing_steer_max_hz,
+            yaw_weight=ex.landing_steer_yaw_weight,
+        )
 
     # ------------------------------------------------------------------ public
 
@@ -451,6 +462,14 @@ class Runner:
         if not self.config.closed_loop or not isinstance(move, Tumble):
             return self.gait
         ex = self.config.executor
+        if level:
+            side, steer, reference = (
+                self._side_lever,
+                self._steer_lever,
+                ex.landing_reference_step_m,
+            )
+        else:
+            side, steer, reference = None, None, 0.0
         corr = landing_stroke(
             gait=self.gait,
             obs=run.last_obs,
@@ -459,21 +478,10 @@ class Runner:
             lattice=lattice,
             gain=ex.landing_gain,
             band=ex.landing_band,
-            side=SideLever(
-                gain=ex.landing_side_gain, band=ex.landing_side_band, max_hz=ex.landing_side_max_hz
-            )
-            if level
-            else None,
-            steer=SteerLever(
-                band=ex.landing_steer_band,
-                yaw_per_bias_rad=ex.landing_steer_yaw_per_bias_rad,
-                max_hz=ex.landing_steer_max_hz,
-                yaw_weight=ex.landing_steer_yaw_weight,
-            )
-            if level
-            else None,
+            side=side,
+            steer=steer,
             frequency_hz=self.config.frequency_hz,
-            reference_step_m=ex.landing_reference_step_m if level else 0.0,
+            reference_step_m=reference,
         )
         if corr is None:
             return self.gait
